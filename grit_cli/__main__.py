@@ -1,0 +1,3 @@
+from grit_cli.cli.main import main
+
+main()

@@ -1,0 +1,319 @@
+"""Every file contract of grit in one place: schema versions, manifests, atomic writes, readers.
+
+Each stage writes an artifact (a folder or a file) together with a `manifest.json` that records
+the producing command line, the resolved config, the content hashes of its input artifacts, the
+grit version and the time. Readers validate what they open and fail with one sentence that names
+the file and the fix. Writes go to a temporary name in the same folder and are renamed into place,
+so an interrupted write never leaves a half-written artifact behind.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import datetime as _dt
+import hashlib
+import json
+import os
+import shutil
+import sys
+import uuid
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+from typing import Any
+
+from grit_cli import __version__
+from grit_cli.errors import GritError
+
+MANIFEST_NAME = "manifest.json"
+
+
+@dataclasses.dataclass(frozen=True)
+class ArtifactKind:
+    """One kind of artifact: the stage that writes it, its schema version and its main files."""
+
+    name: str
+    stage: str  # the grit subcommand that writes it
+    schema: int
+    files: tuple[str, ...]  # files that must exist inside the artifact folder
+
+
+# The contracts. Bump a schema when a reader of the old layout would misread the new one.
+ASSETS = ArtifactKind("object set", "assets", 1, ("objects.h5",))
+TEMPLATES = ArtifactKind("taxonomy templates", "templates", 1, ())
+TEACHER = ArtifactKind("teacher run", "train-teacher", 1, ("config.json",))
+STUDENT = ArtifactKind("student run", "distill", 1, ("config.json",))
+EVAL = ArtifactKind("evaluation", "eval", 1, ("trials.h5", "summary.json"))
+PLAN = ArtifactKind("grasp plan", "plan", 1, ())
+KINDS = {k.stage: k for k in (ASSETS, TEMPLATES, TEACHER, STUDENT, EVAL, PLAN)}
+
+# HDF5 files carry the same contract in their root attributes.
+H5_ATTR_ARTIFACT = "grit_artifact"
+H5_ATTR_SCHEMA = "grit_schema"
+
+
+# ----------------------------------------------------------------------------- hashing
+
+
+def sha256_file(path: str | os.PathLike, chunk: int = 1 << 20) -> str:
+    """Content hash of one file."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        while block := f.read(chunk):
+            h.update(block)
+    return h.hexdigest()
+
+
+def sha256_json(obj: Any) -> str:
+    """Hash of a JSON-serializable object, independent of key order."""
+    return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def hash_artifact(path: str | os.PathLike) -> str:
+    """Content hash of an input artifact: its manifest's output hashes if it has one, else its bytes."""
+    p = Path(path)
+    if p.is_dir():
+        m = p / MANIFEST_NAME
+        if m.exists():
+            data = json.loads(m.read_text())
+            return sha256_json(data.get("outputs", {}))
+        h = hashlib.sha256()
+        for f in sorted(q for q in p.rglob("*") if q.is_file()):
+            h.update(str(f.relative_to(p)).encode())
+            h.update(sha256_file(f).encode())
+        return h.hexdigest()
+    return sha256_file(p)
+
+
+# ----------------------------------------------------------------------------- atomic writes
+
+
+def _tmp_name(final: Path) -> Path:
+    return final.with_name(f".{final.name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}")
+
+
+@contextlib.contextmanager
+def atomic_path(final: str | os.PathLike) -> Iterator[Path]:
+    """Yield a temporary path beside `final`; rename it into place only if the block succeeds."""
+    final = Path(final)
+    final.parent.mkdir(parents=True, exist_ok=True)
+    tmp = _tmp_name(final)
+    try:
+        yield tmp
+        if not tmp.exists():
+            raise RuntimeError(f"atomic write of {final} produced no file")
+        os.replace(tmp, final)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+@contextlib.contextmanager
+def atomic_dir(final: str | os.PathLike) -> Iterator[Path]:
+    """Yield a temporary folder beside `final`; swap it into place only if the block succeeds."""
+    final = Path(final)
+    final.parent.mkdir(parents=True, exist_ok=True)
+    tmp = _tmp_name(final)
+    tmp.mkdir()
+    try:
+        yield tmp
+        old = None
+        if final.exists():
+            old = _tmp_name(final)
+            os.replace(final, old)
+        os.replace(tmp, final)
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+def write_text_atomic(path: str | os.PathLike, text: str) -> None:
+    with atomic_path(path) as tmp:
+        tmp.write_text(text)
+
+
+def write_json_atomic(path: str | os.PathLike, obj: Any) -> None:
+    write_text_atomic(path, json.dumps(obj, indent=2, sort_keys=False, default=str) + "\n")
+
+
+def clean_stale_tmp(folder: str | os.PathLike) -> int:
+    """Remove temporaries left by a killed process (their pid is gone); returns how many."""
+    n = 0
+    folder = Path(folder)
+    if not folder.is_dir():
+        return 0
+    for p in folder.glob(".*.tmp-*"):
+        try:
+            pid = int(p.name.rsplit(".tmp-", 1)[1].split("-")[0])
+        except (IndexError, ValueError):
+            continue
+        if pid != os.getpid() and not _pid_alive(pid):
+            shutil.rmtree(p, ignore_errors=True) if p.is_dir() else p.unlink(missing_ok=True)
+            n += 1
+    return n
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+# ----------------------------------------------------------------------------- manifests
+
+
+@dataclasses.dataclass
+class Manifest:
+    """What produced an artifact, so that it can be trusted, reproduced and skipped when unchanged."""
+
+    artifact: str  # ArtifactKind.stage
+    schema: int
+    config: dict[str, Any]
+    inputs: dict[str, str]  # input artifact path -> content hash
+    outputs: dict[str, str]  # file path relative to the artifact -> content hash
+    command: list[str] = dataclasses.field(default_factory=lambda: list(sys.argv))
+    grit_version: str = __version__
+    created: str = dataclasses.field(
+        default_factory=lambda: _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+    )
+    extra: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+    def to_json(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_json(cls, data: Mapping[str, Any]) -> Manifest:
+        names = {f.name for f in dataclasses.fields(cls)}
+        return cls(**{k: v for k, v in data.items() if k in names})
+
+
+def hash_outputs(folder: str | os.PathLike, exclude: tuple[str, ...] = (MANIFEST_NAME,)) -> dict[str, str]:
+    """Content hashes of every file in an artifact folder, by relative path."""
+    folder = Path(folder)
+    out = {}
+    for f in sorted(q for q in folder.rglob("*") if q.is_file()):
+        rel = str(f.relative_to(folder))
+        if rel in exclude or f.name.startswith(".") or "/cache/" in f"/{rel}":
+            continue
+        out[rel] = sha256_file(f)
+    return out
+
+
+def write_manifest(
+    folder: str | os.PathLike,
+    kind: ArtifactKind,
+    config: Mapping[str, Any],
+    inputs: Mapping[str, str] | None = None,
+    extra: Mapping[str, Any] | None = None,
+) -> Manifest:
+    """Hash the folder's files and write its manifest atomically."""
+    folder = Path(folder)
+    m = Manifest(
+        artifact=kind.stage,
+        schema=kind.schema,
+        config=dict(config),
+        inputs=dict(inputs or {}),
+        outputs=hash_outputs(folder),
+        extra=dict(extra or {}),
+    )
+    write_json_atomic(folder / MANIFEST_NAME, m.to_json())
+    return m
+
+
+def read_manifest(folder: str | os.PathLike, kind: ArtifactKind) -> Manifest:
+    """Read and validate the manifest of an artifact folder written by `kind.stage`."""
+    folder = Path(folder)
+    rerun = f"rerun grit {kind.stage}"
+    if not folder.exists():
+        raise GritError(f"{folder} does not exist: run grit {kind.stage} to create it, or check the path")
+    path = folder / MANIFEST_NAME
+    if not path.exists():
+        raise GritError(f"{folder} has no {MANIFEST_NAME}, so it is not a finished {kind.name}: {rerun}")
+    try:
+        data = json.loads(path.read_text())
+        m = Manifest.from_json(data)
+    except (json.JSONDecodeError, TypeError, UnicodeDecodeError) as e:
+        raise GritError(f"{path} is not a valid manifest ({e.__class__.__name__}): {rerun}") from e
+    if m.artifact != kind.stage:
+        raise GritError(f"{folder} was written by grit {m.artifact}, not grit {kind.stage}: check the path")
+    if m.schema != kind.schema:
+        raise GritError(
+            f"{folder} was written by grit {kind.stage} with schema {m.schema}; "
+            f"this grit reads schema {kind.schema}: {rerun}"
+        )
+    for name in kind.files:
+        if not (folder / name).exists():
+            raise GritError(f"{folder / name} is missing from the {kind.name}: {rerun}")
+    return m
+
+
+def verify_outputs(folder: str | os.PathLike, manifest: Manifest) -> list[str]:
+    """Files whose content no longer matches the manifest (missing or changed)."""
+    folder = Path(folder)
+    bad = []
+    for rel, digest in manifest.outputs.items():
+        f = folder / rel
+        if not f.exists() or sha256_file(f) != digest:
+            bad.append(rel)
+    return bad
+
+
+def up_to_date(
+    folder: str | os.PathLike, kind: ArtifactKind, config: Mapping[str, Any], inputs: Mapping[str, str]
+) -> bool:
+    """True when `folder` holds a valid artifact made from the same config and inputs."""
+    try:
+        m = read_manifest(folder, kind)
+    except GritError:
+        return False
+    return (
+        sha256_json(m.config) == sha256_json(dict(config))
+        and m.inputs == dict(inputs)
+        and m.grit_version == __version__
+        and not verify_outputs(folder, m)
+    )
+
+
+# ----------------------------------------------------------------------------- HDF5
+
+
+def h5_stamp(f: Any, kind: ArtifactKind) -> None:
+    """Mark an open, writable h5py.File with the artifact contract."""
+    f.attrs[H5_ATTR_ARTIFACT] = kind.stage
+    f.attrs[H5_ATTR_SCHEMA] = kind.schema
+    f.attrs["grit_version"] = __version__
+
+
+def open_h5(path: str | os.PathLike, kind: ArtifactKind):
+    """Open an HDF5 file of `kind` for reading, or fail with one sentence naming the file and the fix."""
+    import h5py
+
+    path = Path(path)
+    rerun = f"rerun grit {kind.stage}"
+    if not path.exists():
+        raise GritError(f"{path} does not exist: run grit {kind.stage} to create it, or check the path")
+    try:
+        f = h5py.File(path, "r")
+    except OSError as e:
+        raise GritError(f"{path} is not a readable HDF5 file (truncated or corrupt): {rerun}") from e
+    artifact = f.attrs.get(H5_ATTR_ARTIFACT)
+    schema = f.attrs.get(H5_ATTR_SCHEMA)
+    if artifact is None or schema is None:
+        f.close()
+        raise GritError(f"{path} carries no grit contract (not written by grit {kind.stage}): {rerun}")
+    if str(artifact) != kind.stage:
+        f.close()
+        raise GritError(f"{path} was written by grit {artifact}, not grit {kind.stage}: check the path")
+    if int(schema) != kind.schema:
+        f.close()
+        raise GritError(
+            f"{path} was written by grit {kind.stage} with schema {int(schema)}; "
+            f"this grit reads schema {kind.schema}: {rerun}"
+        )
+    return f

@@ -1,0 +1,1 @@
+"""The `grit` command: one thin typer module per stage."""

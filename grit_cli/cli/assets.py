@@ -1,0 +1,14 @@
+"""`grit assets`: not yet implemented; it arrives with issue 4 (object assets)."""
+
+from __future__ import annotations
+
+import typer
+
+from grit_cli.errors import NotYetAvailable
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("assets", context_settings={"allow_extra_args": True, "ignore_unknown_options": True})
+    def _cmd(ctx: typer.Context) -> None:
+        """Not available yet: arrives with issue 4 (object assets)."""
+        raise NotYetAvailable("assets", "it arrives with issue 4 (object assets)")

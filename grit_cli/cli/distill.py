@@ -1,0 +1,14 @@
+"""`grit distill`: not yet implemented; it arrives with issue 7 (distillation)."""
+
+from __future__ import annotations
+
+import typer
+
+from grit_cli.errors import NotYetAvailable
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("distill", context_settings={"allow_extra_args": True, "ignore_unknown_options": True})
+    def _cmd(ctx: typer.Context) -> None:
+        """Not available yet: arrives with issue 7 (distillation)."""
+        raise NotYetAvailable("distill", "it arrives with issue 7 (distillation)")

@@ -1,0 +1,94 @@
+"""`grit info`: package and dependency versions, the warp devices seen, where artifacts live."""
+
+from __future__ import annotations
+
+import importlib.metadata as md
+import platform
+
+import typer
+
+from grit_cli import __version__, console, paths
+from grit_cli.cli.common import Debug, Json, Quiet, setup
+
+DEPENDENCIES = (
+    "mujoco",
+    "mujoco-warp",
+    "warp-lang",
+    "torch",
+    "rsl-rl-lib",
+    "tensordict",
+    "trimesh",
+    "coacd",
+    "open3d",
+    "h5py",
+    "typer",
+    "rich",
+    "numpy",
+    "mujoco-menagerie",
+    "onnxruntime",
+)
+
+
+def versions() -> dict[str, str | None]:
+    out: dict[str, str | None] = {}
+    for name in DEPENDENCIES:
+        try:
+            out[name] = md.version(name)
+        except md.PackageNotFoundError:
+            out[name] = None
+    return out
+
+
+def warp_devices() -> list[str]:
+    """Devices warp sees (cpu, cuda:N); warp's own init banner is silenced."""
+    try:
+        import contextlib
+        import io
+
+        import warp as wp
+
+        wp.config.quiet = True
+        with contextlib.redirect_stdout(io.StringIO()):  # warp prints its banner on stdout
+            wp.init()
+        return [str(d) for d in wp.get_devices()]
+    except Exception as e:  # warp missing or broken: report it, don't fail
+        return [f"unavailable ({e.__class__.__name__}: {e})"]
+
+
+def torch_devices() -> list[str]:
+    try:
+        import torch
+
+        devs = ["cpu"]
+        if torch.cuda.is_available():
+            devs += [f"cuda:{i} ({torch.cuda.get_device_name(i)})" for i in range(torch.cuda.device_count())]
+        return devs
+    except Exception as e:
+        return [f"unavailable ({e.__class__.__name__})"]
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("info")
+    def info(quiet: Quiet = False, json: Json = False, debug: Debug = False) -> None:
+        """Print grit's version, its dependencies' versions, the devices seen and artifact locations."""
+        setup(quiet, json, debug)
+        summary = {
+            "grit": __version__,
+            "python": platform.python_version(),
+            "platform": platform.platform(),
+            "dependencies": versions(),
+            "warp_devices": warp_devices(),
+            "torch_devices": torch_devices(),
+            "artifacts": {
+                "objects": str(paths.objects_dir().resolve()),
+                "taxonomies": str(paths.taxonomies_dir().resolve()),
+                "runs": str(paths.runs_dir().resolve()),
+            },
+        }
+        lines = [f"grit {__version__} (python {summary['python']}, {summary['platform']})", "dependencies:"]
+        lines += [f"  {k:<18} {v or 'not installed'}" for k, v in summary["dependencies"].items()]
+        lines.append("warp devices:  " + ", ".join(summary["warp_devices"]))
+        lines.append("torch devices: " + ", ".join(summary["torch_devices"]))
+        lines.append("artifacts:")
+        lines += [f"  {k:<11} {v}" for k, v in summary["artifacts"].items()]
+        console.result(summary, "\n".join(lines))

@@ -1,0 +1,5 @@
+#!/usr/bin/env bash
+# Install grit into a virtual environment (created or reused) and run the test suite.
+source "$(dirname "$0")/_env.sh"
+ruff check grit_cli tests
+exec python -m pytest -q "$@"

@@ -1,0 +1,49 @@
+"""Shared fixtures: the offline data in ../shared/data (skip with a reason when it is absent)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED_DATA = Path(os.environ.get("GRIT_SHARED", ROOT.parent / "shared")) / "data"
+
+if (SHARED_DATA / "menagerie").is_dir():
+    os.environ.setdefault("MENAGERIE_ROOT", str(SHARED_DATA / "menagerie"))
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+
+@pytest.fixture(scope="session")
+def shared_data() -> Path:
+    if not SHARED_DATA.is_dir():
+        pytest.skip(f"shared test data not found at {SHARED_DATA} (set GRIT_SHARED to the shared folder)")
+    return SHARED_DATA
+
+
+@pytest.fixture(scope="session")
+def ycb_dir(shared_data: Path) -> Path:
+    d = shared_data / "ycb"
+    if not (d / "manifest.json").exists():
+        pytest.skip(f"YCB meshes not found at {d}")
+    return d
+
+
+@pytest.fixture(scope="session")
+def menagerie_root(shared_data: Path) -> Path:
+    d = shared_data / "menagerie"
+    if not (d / "shadow_hand").is_dir():
+        pytest.skip(f"Shadow Hand (MuJoCo Menagerie) not found at {d}")
+    return d
+
+
+def run_grit(*args: str, cwd: Path | None = None, env: dict | None = None) -> subprocess.CompletedProcess:
+    """Run the real `grit` entry point in a subprocess and capture its output."""
+    e = dict(os.environ)
+    e.update(env or {})
+    return subprocess.run(
+        [sys.executable, "-m", "grit_cli", *args], cwd=cwd, env=e, capture_output=True, text=True, timeout=600
+    )

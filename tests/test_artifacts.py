@@ -1,0 +1,122 @@
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+
+import h5py
+import numpy as np
+import pytest
+
+from grit_cli import artifacts as A
+from grit_cli.errors import GritError
+
+
+def _make_artifact(folder, config=None):
+    folder.mkdir(parents=True, exist_ok=True)
+    with h5py.File(folder / "objects.h5", "w") as f:
+        A.h5_stamp(f, A.ASSETS)
+        f.create_dataset("x", data=np.arange(10.0))
+    return A.write_manifest(folder, A.ASSETS, config or {"a": 1}, {"../in": "abc"})
+
+
+def test_manifest_round_trip(tmp_path):
+    m = _make_artifact(tmp_path / "set")
+    back = A.read_manifest(tmp_path / "set", A.ASSETS)
+    assert back == m
+    assert back.outputs == {"objects.h5": A.sha256_file(tmp_path / "set" / "objects.h5")}
+    assert back.command and back.grit_version and back.created
+    assert A.up_to_date(tmp_path / "set", A.ASSETS, {"a": 1}, {"../in": "abc"})
+    assert not A.up_to_date(tmp_path / "set", A.ASSETS, {"a": 2}, {"../in": "abc"})
+    assert not A.up_to_date(tmp_path / "set", A.ASSETS, {"a": 1}, {"../in": "changed"})
+    (tmp_path / "set" / "objects.h5").write_bytes(b"tampered")
+    assert not A.up_to_date(tmp_path / "set", A.ASSETS, {"a": 1}, {"../in": "abc"})
+
+
+def test_schema_mismatch_is_one_sentence(tmp_path):
+    _make_artifact(tmp_path / "ycb")
+    data = json.loads((tmp_path / "ycb" / "manifest.json").read_text())
+    data["schema"] = 99
+    (tmp_path / "ycb" / "manifest.json").write_text(json.dumps(data))
+    with pytest.raises(GritError) as e:
+        A.read_manifest(tmp_path / "ycb", A.ASSETS)
+    msg = e.value.message
+    assert "ycb was written by grit assets with schema 99; this grit reads schema 1: rerun grit assets" in msg
+    assert "\n" not in msg and e.value.exit_code == 2
+
+
+def test_missing_and_truncated_files(tmp_path):
+    with pytest.raises(GritError, match="does not exist"):
+        A.read_manifest(tmp_path / "nope", A.ASSETS)
+    with pytest.raises(GritError, match="does not exist"):
+        A.open_h5(tmp_path / "nope.h5", A.ASSETS)
+    _make_artifact(tmp_path / "s")
+    (tmp_path / "s" / "objects.h5").unlink()
+    with pytest.raises(GritError, match="objects.h5 is missing"):
+        A.read_manifest(tmp_path / "s", A.ASSETS)
+    full = tmp_path / "full.h5"
+    with h5py.File(full, "w") as f:
+        A.h5_stamp(f, A.ASSETS)
+        f.create_dataset("x", data=np.random.rand(20000))
+    cut = tmp_path / "cut.h5"
+    cut.write_bytes(full.read_bytes()[: full.stat().st_size // 3])
+    with pytest.raises(GritError, match="not a readable HDF5 file .*rerun grit assets"):
+        A.open_h5(cut, A.ASSETS)
+    A.open_h5(full, A.ASSETS).close()
+
+
+def test_h5_contract_checked(tmp_path):
+    p = tmp_path / "x.h5"
+    with h5py.File(p, "w") as f:
+        A.h5_stamp(f, A.EVAL)
+    with pytest.raises(GritError, match="written by grit eval, not grit assets"):
+        A.open_h5(p, A.ASSETS)
+    with h5py.File(p, "w") as f:
+        f.attrs["grit_artifact"] = "assets"
+        f.attrs["grit_schema"] = 7
+    with pytest.raises(GritError, match="schema 7; this grit reads schema 1"):
+        A.open_h5(p, A.ASSETS)
+
+
+def test_failed_write_leaves_nothing(tmp_path):
+    final = tmp_path / "out.json"
+    with pytest.raises(RuntimeError):
+        with A.atomic_path(final) as tmp:
+            tmp.write_text('{"half":')
+            raise RuntimeError("boom")
+    assert list(tmp_path.iterdir()) == []
+    with pytest.raises(RuntimeError):
+        with A.atomic_dir(tmp_path / "set") as d:
+            (d / "objects.h5").write_text("half")
+            raise RuntimeError("boom")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_killed_write_leaves_no_artifact(tmp_path):
+    """A process killed half-way through a write leaves no artifact; the next run cleans its temp."""
+    script = textwrap.dedent(f"""
+        import os, signal, time
+        from grit_cli import artifacts as A
+        with A.atomic_dir({str(tmp_path / "set")!r}) as d:
+            (d / "objects.h5").write_text("half")
+            print("writing", flush=True)
+            time.sleep(60)
+    """)
+    p = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+    assert p.stdout.readline().strip() == "writing"
+    os.kill(p.pid, signal.SIGKILL)
+    p.wait()
+    assert not (tmp_path / "set").exists()
+    leftovers = list(tmp_path.iterdir())
+    assert len(leftovers) == 1 and leftovers[0].name.startswith(".set.tmp-")
+    assert A.clean_stale_tmp(tmp_path) == 1
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_atomic_dir_replaces_existing(tmp_path):
+    _make_artifact(tmp_path / "set", {"v": 1})
+    with A.atomic_dir(tmp_path / "set") as d:
+        (d / "new.txt").write_text("x")
+    assert sorted(p.name for p in (tmp_path / "set").iterdir()) == ["new.txt"]
+    assert [p.name for p in tmp_path.iterdir()] == ["set"]

@@ -1,0 +1,68 @@
+import dataclasses
+
+import pytest
+
+from grit_cli.config import parse_overrides, resolve, to_dict
+from grit_cli.errors import GritError
+
+
+@dataclasses.dataclass(frozen=True)
+class PPO:
+    learning_rate: float = 1e-3
+    """Adam step size."""
+    num_epochs: int = 5
+    clip: bool = True
+
+
+@dataclasses.dataclass(frozen=True)
+class Cfg:
+    seed: int = 0
+    name: str = "x"
+    taxonomies: tuple[str, ...] = ("all",)
+    ppo: PPO = dataclasses.field(default_factory=PPO)
+
+
+def test_defaults_then_file_then_overrides(tmp_path):
+    f = tmp_path / "c.toml"
+    f.write_text("seed = 3\n[ppo]\nlearning_rate = 0.01\nnum_epochs = 2\n")
+    cfg = resolve(Cfg, f, ["ppo.learning_rate=3e-4", 'taxonomies=["tripod", "lateral"]', "ppo.clip=false"])
+    assert cfg.seed == 3
+    assert cfg.ppo.learning_rate == pytest.approx(3e-4)
+    assert cfg.ppo.num_epochs == 2
+    assert cfg.ppo.clip is False
+    assert cfg.taxonomies == ("tripod", "lateral")
+    assert to_dict(cfg)["ppo"] == {"learning_rate": 3e-4, "num_epochs": 2, "clip": False}
+
+
+def test_unknown_key_suggests_closest():
+    with pytest.raises(GritError, match="did you mean 'ppo.learning_rate'"):
+        resolve(Cfg, overrides=["ppo.learnig_rate=1"])
+    with pytest.raises(GritError, match="unknown config key 'sed'.*did you mean 'seed'"):
+        resolve(Cfg, overrides=["sed=1"])
+
+
+def test_unknown_key_in_file_names_the_file(tmp_path):
+    f = tmp_path / "c.toml"
+    f.write_text("[ppo]\nepochs = 3\n")
+    with pytest.raises(GritError, match=r"unknown config key 'ppo.epochs' in .*c\.toml"):
+        resolve(Cfg, f)
+
+
+def test_type_errors():
+    with pytest.raises(GritError, match="must be an integer"):
+        resolve(Cfg, overrides=["seed=1.5"])
+    with pytest.raises(GritError, match="must be a number"):
+        resolve(Cfg, overrides=["ppo.learning_rate=fast"])
+    with pytest.raises(GritError, match="not of the form key=value"):
+        parse_overrides(["seed"])
+    with pytest.raises(GritError, match="is a section"):
+        resolve(Cfg, overrides=["ppo=3"])
+
+
+def test_bad_toml_and_missing_file(tmp_path):
+    f = tmp_path / "bad.toml"
+    f.write_text("seed = = 1")
+    with pytest.raises(GritError, match="not valid TOML"):
+        resolve(Cfg, f)
+    with pytest.raises(GritError, match="does not exist"):
+        resolve(Cfg, tmp_path / "nope.toml")
