@@ -1,0 +1,118 @@
+"""The small interface every physics backend offers the grasping task.
+
+A backend steps `nworld` simulations of one scene, world w showing object `w % nobject`. It hands
+out float32 torch tensors of shape (nworld, ...) for the fields the task reads, and takes masked
+writes for the fields the task sets (state on reset, controls and wrist targets every step).
+Two implementations: `cpu` (MuJoCo's `mujoco.batch.Batch` on a thread pool) and `warp`
+(MuJoCo Warp on CUDA, or on warp's CPU device).
+"""
+
+from __future__ import annotations
+
+import abc
+import copy
+from collections.abc import Sequence
+
+import mujoco
+import numpy as np
+import torch
+
+# Fields the task reads after each step (derived quantities of the state before the last substep,
+# as mj_step leaves them) and the state fields it may write.
+READ_FIELDS = (
+    "qpos",
+    "qvel",
+    "actuator_length",
+    "sensordata",
+    "xpos",
+    "xquat",
+    "site_xpos",
+    "site_xmat",
+    "mocap_pos",
+    "mocap_quat",
+    "ctrl",
+    "time",
+)
+WRITE_FIELDS = ("qpos", "qvel", "ctrl", "mocap_pos", "mocap_quat")
+
+# Model fields in which the per-object models may differ; MuJoCo Warp batches all of them per object.
+PER_OBJECT_FIELDS = (
+    "geom_dataid", "geom_size", "geom_aabb", "geom_rbound", "geom_pos", "geom_quat", "geom_friction",
+    "geom_rgba", "body_pos", "body_quat", "body_ipos", "body_iquat", "body_mass", "body_subtreemass",
+    "body_inertia", "body_invweight0", "dof_invweight0",
+)  # fmt: skip
+# Switched-off object geoms (an object with fewer hulls than the most): C MuJoCo needs a valid mesh
+# and zero collision masks, MuJoCo Warp needs geom_dataid -1 (masks are not batchable there).
+MASK_FIELDS = ("geom_contype", "geom_conaffinity")
+
+
+def per_object_fields(master: mujoco.MjModel, models: Sequence[mujoco.MjModel]) -> dict[str, np.ndarray]:
+    """Stack the per-object models' fields, (nobject, ...); mesh ids are remapped into `master`'s meshes."""
+    master_mesh = {master.mesh(i).name: i for i in range(master.nmesh)}
+    is_mesh = master.geom_type == mujoco.mjtGeom.mjGEOM_MESH
+    out = {}
+    for name in PER_OBJECT_FIELDS + MASK_FIELDS:
+        rows = []
+        for mm in models:
+            v = np.array(getattr(mm, name))
+            if name == "geom_dataid":
+                v = np.array([master_mesh[mm.mesh(d).name] if is_mesh[g] and d >= 0 else d for g, d in enumerate(v)])
+                off = is_mesh & (mm.geom_contype == 0) & (mm.geom_conaffinity == 0)
+                v[off] = -1
+            rows.append(v)
+        out[name] = np.stack(rows)
+    return out
+
+
+def object_model(master: mujoco.MjModel, fields: dict[str, np.ndarray], i: int) -> mujoco.MjModel:
+    """A copy of `master` showing object i (for C MuJoCo): its rows of the per-object fields written in."""
+    m = copy.copy(master)
+    for name, v in fields.items():
+        row = v[i].reshape(getattr(m, name).shape)
+        if name == "geom_dataid":
+            row = np.where(row < 0, master.geom_dataid, row)  # absent: keep a valid mesh, masks are zero
+        getattr(m, name)[...] = row
+    return m
+
+
+class Backend(abc.ABC):
+    """nworld simulations of one master model, world w showing object w % nobject (its field rows)."""
+
+    name: str
+    nworld: int
+    device: torch.device
+
+    def __init__(self, master: mujoco.MjModel, fields: dict[str, np.ndarray], nworld: int, nsubsteps: int):
+        self.model = master
+        self.fields = fields
+        self.nobject = next(iter(fields.values())).shape[0] if fields else 1
+        self.nworld = nworld
+        self.nsubsteps = nsubsteps
+        # world w simulates object w % nobject: fixed for the backend's lifetime
+        self.world_object = torch.arange(nworld) % self.nobject
+
+    @abc.abstractmethod
+    def get(self, name: str) -> torch.Tensor:
+        """Field `name` as a float32 tensor (nworld, ...) on self.device; read-only by contract."""
+
+    @abc.abstractmethod
+    def set(self, name: str, value: torch.Tensor, mask: torch.Tensor | None = None) -> None:
+        """Write a state field for all worlds, or only where `mask` (nworld,) is true."""
+
+    @abc.abstractmethod
+    def step(self) -> None:
+        """Advance every world by `nsubsteps` physics steps with the current controls."""
+
+    @abc.abstractmethod
+    def forward(self) -> None:
+        """Recompute derived quantities (kinematics, contacts, sensors) after state writes."""
+
+    @abc.abstractmethod
+    def failed(self) -> torch.Tensor:
+        """Worlds whose last step raised, overflowed a buffer or diverged: (nworld,) bool; then clears it."""
+
+    def reset_to_model(self, mask: torch.Tensor | None = None) -> None:
+        """Put the masked worlds at the model's default state (qpos0, zero velocity)."""
+        qpos0 = torch.as_tensor(self.model.qpos0, dtype=torch.float32, device=self.device)
+        self.set("qpos", qpos0.expand(self.nworld, -1), mask)
+        self.set("qvel", torch.zeros(self.nworld, self.model.nv, device=self.device), mask)

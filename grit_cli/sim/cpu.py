@@ -1,0 +1,65 @@
+"""The `cpu` backend: MuJoCo's `mujoco.batch.Batch`, many C simulations on a thread pool."""
+
+from __future__ import annotations
+
+import mujoco
+import mujoco.batch
+import numpy as np
+import torch
+
+from grit_cli.sim.backend import READ_FIELDS, WRITE_FIELDS, Backend, object_model
+
+
+class CpuBackend(Backend):
+    """Persistent batch of MjData, world w running per-object model w % nobject."""
+
+    name = "cpu"
+
+    def __init__(
+        self,
+        master: mujoco.MjModel,
+        fields: dict[str, np.ndarray],
+        nworld: int,
+        nsubsteps: int,
+        nthread: int = 0,
+    ):
+        super().__init__(master, fields, nworld, nsubsteps)
+        self.device = torch.device("cpu")
+        self.batch = mujoco.batch.Batch(master, nworld, nthread=nthread, persistent=True)
+        # one model per object, shared by its worlds; the batch keeps them alive
+        self.models = [object_model(master, fields, i) for i in range(self.nobject)]
+        self.batch.set_models([self.models[int(i)] for i in self.world_object])
+        self._fields = {name: self.batch.bind(name) for name in READ_FIELDS}
+        self._failed = np.zeros(nworld, dtype=bool)
+        self.batch.reset()
+
+    def get(self, name: str) -> torch.Tensor:
+        return torch.from_numpy(np.asarray(self._fields[name], dtype=np.float32))
+
+    def set(self, name: str, value: torch.Tensor, mask: torch.Tensor | None = None) -> None:
+        if name not in WRITE_FIELDS:
+            raise KeyError(f"{name} is not a writable state field")
+        arr = self._fields[name]
+        v = value.detach().to("cpu", torch.float64).numpy().reshape(arr.shape)
+        if mask is None:
+            arr[...] = v
+        else:
+            m = mask.cpu().numpy().astype(bool)
+            arr[m] = v[m]
+
+    def step(self) -> None:
+        try:
+            self.batch.step(nstep=self.nsubsteps)
+        except mujoco.batch.SimulationError as e:
+            self._failed[np.asarray(e.ids)] = True
+
+    def forward(self) -> None:
+        try:
+            self.batch.forward()
+        except mujoco.batch.SimulationError as e:
+            self._failed[np.asarray(e.ids)] = True
+
+    def failed(self) -> torch.Tensor:
+        out = torch.from_numpy(self._failed.copy())
+        self._failed[:] = False
+        return out

@@ -1,0 +1,117 @@
+"""The `warp` backend: MuJoCo Warp, one batched model holding a whole object set.
+
+The per-object models compiled by the scene share one layout; the fields in which they differ
+(which hull meshes the object geoms show, their frames and bounds, the object's mass and
+inertia, and what the solver derives from those) become per-object batched model fields
+(`put_model(..., batch_sizes=...)`): world w reads row w % nobject. A mesh geom with
+geom_dataid -1 is absent from that world (an object with fewer hulls than the most).
+On CUDA the `nsubsteps` physics steps are captured once as a CUDA graph; every tensor handed out
+is a zero-copy torch view of the warp arrays, updated in place, so no step synchronizes the host.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+
+import mujoco
+import numpy as np
+import torch
+
+from grit_cli.sim.backend import PER_OBJECT_FIELDS, READ_FIELDS, WRITE_FIELDS, Backend
+
+
+class WarpBackend(Backend):
+    """MuJoCo Warp on `device` ('cuda:0', 'cpu', ...)."""
+
+    name = "warp"
+
+    def __init__(
+        self,
+        master: mujoco.MjModel,
+        fields: dict[str, np.ndarray],
+        nworld: int,
+        nsubsteps: int,
+        device: str = "cuda:0",
+        nconmax: int = 96,
+        njmax: int = 512,
+        graph: bool = True,
+    ):
+        super().__init__(master, fields, nworld, nsubsteps)
+        import mujoco_warp as mjw
+        import warp as wp
+
+        self.mjw, self.wp = mjw, wp
+        wp.config.quiet = True
+        with contextlib.redirect_stdout(io.StringIO()):
+            wp.init()
+        self.wp_device = wp.get_device(device)
+        self.device = (
+            torch.device("cuda", self.wp_device.ordinal) if self.wp_device.is_cuda else torch.device("cpu")
+        )
+        batched = {k: v for k, v in fields.items() if k in PER_OBJECT_FIELDS}
+        with wp.ScopedDevice(self.wp_device):
+            self.m = mjw.put_model(master, batch_sizes={k: v.shape[0] for k, v in batched.items()})
+            for k, v in batched.items():
+                arr = getattr(self.m, k)
+                v = v.reshape(*arr.shape, -1)
+                v = v[..., 0] if v.shape[-1] == 1 else v
+                arr.assign(v.astype(np.int32 if k == "geom_dataid" else np.float32))
+            self.d = mjw.make_data(master, nworld=nworld, nconmax=nconmax, njmax=njmax)
+        self.stream = (
+            wp.stream_from_torch(torch.cuda.current_stream(self.device)) if self.wp_device.is_cuda else None
+        )
+        self._views = {name: self._view(name) for name in READ_FIELDS}
+        self._graph = None
+        self._use_graph = graph and self.wp_device.is_cuda
+        self.forward()
+
+    def _view(self, name: str) -> torch.Tensor:
+        t = self.wp.to_torch(getattr(self.d, name))
+        if name == "site_xmat":
+            t = t.reshape(self.nworld, -1, 9)
+        return t
+
+    def _scope(self):
+        if self.stream is None:
+            return self.wp.ScopedDevice(self.wp_device)
+        return self.wp.ScopedStream(self.stream)
+
+    def get(self, name: str) -> torch.Tensor:
+        return self._views[name]
+
+    def set(self, name: str, value: torch.Tensor, mask: torch.Tensor | None = None) -> None:
+        if name not in WRITE_FIELDS:
+            raise KeyError(f"{name} is not a writable state field")
+        view = self._views[name]
+        value = value.to(view.device, view.dtype).reshape(view.shape)
+        if mask is None:
+            view.copy_(value)
+        else:
+            m = mask.to(view.device).reshape(-1, *([1] * (view.ndim - 1)))
+            view.copy_(torch.where(m, value, view))
+
+    def _substeps(self) -> None:
+        for _ in range(self.nsubsteps):
+            self.mjw.step(self.m, self.d)
+
+    def step(self) -> None:
+        with self._scope():
+            if not self._use_graph:
+                self._substeps()
+                return
+            if self._graph is None:
+                with self.wp.ScopedCapture(device=self.wp_device, stream=self.stream) as cap:
+                    self._substeps()
+                self._graph = cap.graph
+            self.wp.capture_launch(self._graph, stream=self.stream)
+
+    def forward(self) -> None:
+        with self._scope():
+            self.mjw.forward(self.m, self.d)
+
+    def failed(self) -> torch.Tensor:
+        ov = self.wp.to_torch(self.d.overflow)
+        out = ov != 0
+        ov.zero_()
+        return out.to(self.device)
