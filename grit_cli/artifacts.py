@@ -45,6 +45,26 @@ TEACHER = ArtifactKind("teacher run", "train-teacher", 1, ("config.json",))
 STUDENT = ArtifactKind("student run", "distill", 1, ("config.json",))
 EVAL = ArtifactKind("evaluation", "eval", 1, ("trials.h5", "summary.json"))
 PLAN = ArtifactKind("grasp plan", "plan", 1, ())
+
+# --- grasp plans (grit plan -> grit eval --plan, robot stacks); reader: grit_cli.plan.load_plans.
+# A plan folder holds plan.json (one input) or plans.json ({"schema": 1, "plans": {name: plan}}),
+# <name>.annotated.png (the image with the candidate axes) and manifest.json. A plan: "schema",
+# "taxonomy" {"id" (Feix), "name", "slug"}, "wrist_quat_wxyz" (unit quaternion, w first: hand
+# frame -> world), "approach" (unit vector, world, wrist -> object = the hand's +z, the palm
+# normal; the hand's +x points from the wrist to the fingertips), "candidate" (index of the
+# chosen candidate pose), "backend" (gemini | openai | offline), "model", "rationale", "raw"
+# (the answer text as received), "task", "image" (path or null), "created" (ISO time); plus
+# context: "category", "object" (geometry), "frame" (world | table | default | object),
+# "camera" (intrinsics, world_to_camera in OpenCV axes), "candidates", "attempts", "fallback".
+# World frames are z-up; for object sets the world is the object's mesh frame.
+PLAN_JSON_SCHEMA = 1
+PLAN_FILE = "plan.json"
+PLANS_FILE = "plans.json"
+PLAN_REQUIRED_KEYS = (
+    "schema", "taxonomy", "wrist_quat_wxyz", "approach", "candidate", "backend", "model",
+    "rationale", "raw", "task", "image", "created",
+)
+# --- end of grasp plans
 KINDS = {k.stage: k for k in (ASSETS, TEMPLATES, TEACHER, STUDENT, EVAL, PLAN)}
 
 # HDF5 files carry the same contract in their root attributes.
