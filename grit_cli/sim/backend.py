@@ -41,9 +41,10 @@ PER_OBJECT_FIELDS = (
     "geom_rgba", "body_pos", "body_quat", "body_ipos", "body_iquat", "body_mass", "body_subtreemass",
     "body_inertia", "body_invweight0", "dof_invweight0",
 )  # fmt: skip
-# Switched-off object geoms (an object with fewer hulls than the most): C MuJoCo needs a valid mesh
-# and zero collision masks, MuJoCo Warp needs geom_dataid -1 (masks are not batchable there).
-MASK_FIELDS = ("geom_contype", "geom_conaffinity")
+# Fields only C MuJoCo reads: collision masks (a switched-off object geom, for an object with fewer
+# hulls than the most, keeps a valid mesh and zero masks there, while MuJoCo Warp reads geom_dataid -1)
+# and the frame shortcuts mj_kinematics takes (a recentred hull mesh is not in its body's frame).
+CPU_ONLY_FIELDS = ("geom_contype", "geom_conaffinity", "geom_sameframe", "body_sameframe", "body_simple")
 
 
 def per_object_fields(master: mujoco.MjModel, models: Sequence[mujoco.MjModel]) -> dict[str, np.ndarray]:
@@ -51,12 +52,14 @@ def per_object_fields(master: mujoco.MjModel, models: Sequence[mujoco.MjModel]) 
     master_mesh = {master.mesh(i).name: i for i in range(master.nmesh)}
     is_mesh = master.geom_type == mujoco.mjtGeom.mjGEOM_MESH
     out = {}
-    for name in PER_OBJECT_FIELDS + MASK_FIELDS:
+    for name in PER_OBJECT_FIELDS + CPU_ONLY_FIELDS:
         rows = []
         for mm in models:
             v = np.array(getattr(mm, name))
             if name == "geom_dataid":
-                v = np.array([master_mesh[mm.mesh(d).name] if is_mesh[g] and d >= 0 else d for g, d in enumerate(v)])
+                v = np.array(
+                    [master_mesh[mm.mesh(d).name] if is_mesh[g] and d >= 0 else d for g, d in enumerate(v)]
+                )
                 off = is_mesh & (mm.geom_contype == 0) & (mm.geom_conaffinity == 0)
                 v[off] = -1
             rows.append(v)
@@ -106,6 +109,10 @@ class Backend(abc.ABC):
     @abc.abstractmethod
     def forward(self) -> None:
         """Recompute derived quantities (kinematics, contacts, sensors) after state writes."""
+
+    @abc.abstractmethod
+    def kinematics(self) -> None:
+        """Recompute position-level fields (poses, sites, actuator lengths) at the current state."""
 
     @abc.abstractmethod
     def failed(self) -> torch.Tensor:

@@ -59,6 +59,12 @@ class CpuBackend(Backend):
         except mujoco.batch.SimulationError as e:
             self._failed[np.asarray(e.ids)] = True
 
+    def kinematics(self) -> None:
+        try:
+            self.batch.forward(stage=mujoco.mjtStage.mjSTAGE_POS)
+        except mujoco.batch.SimulationError as e:
+            self._failed[np.asarray(e.ids)] = True
+
     def failed(self) -> torch.Tensor:
         out = torch.from_numpy(self._failed.copy())
         self._failed[:] = False

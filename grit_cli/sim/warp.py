@@ -110,6 +110,13 @@ class WarpBackend(Backend):
         with self._scope():
             self.mjw.forward(self.m, self.d)
 
+    def kinematics(self) -> None:
+        with self._scope():
+            self.mjw.kinematics(self.m, self.d)
+            self.mjw.com_pos(self.m, self.d)
+            self.mjw.tendon(self.m, self.d)
+            self.mjw.transmission(self.m, self.d)
+
     def failed(self) -> torch.Tensor:
         ov = self.wp.to_torch(self.d.overflow)
         out = ov != 0

@@ -1,0 +1,137 @@
+"""Configuration of the grasping task: timing, actions, resets, observations and reward coefficients.
+
+Symbols follow the paper (Sec. "Taxonomy-condition Control Policy"); defaults are ours, the paper
+gives none. Every coefficient is a config key, e.g. `--set reward.gamma_m=5`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Literal
+
+from grit_cli.sim.scene import PhysicsConfig
+
+RewardName = Literal["grit", "naive-sum", "rdg", "graspxl"]
+
+
+@dataclasses.dataclass(frozen=True)
+class EpisodeConfig:
+    """Phases: approach and grasp, then lift (the wrist target rises), then hold."""
+
+    control_dt: float = 0.05
+    """Policy period in seconds (20 Hz; physics substeps = control_dt / timestep)."""
+    grasp_time: float = 2.5
+    lift_time: float = 1.0
+    hold_time: float = 3.0
+    lift_height: float = 0.12
+    """How far the wrist target rises during the lift phase (m)."""
+    success_height: float = 0.05
+    """The paper's success: the object at least 5 cm above its resting height ..."""
+    success_hold: float = 3.0
+    """... kept there for 3 s."""
+    fall_height: float = 0.1
+    """Terminate when the object is this far below its resting height (off the table)."""
+    max_object_xy: float = 0.3
+    """Terminate when the object is pushed this far away on the table (m)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ActionConfig:
+    """a = [dw (3 position + 4 quaternion), dq (D)], each component in [-1, 1], scaled here."""
+
+    wrist_pos_scale: float = 0.02
+    """Metres of wrist-target displacement per unit action per step."""
+    wrist_rot_scale: float = 0.1
+    """Quaternion-delta scale: dquat = normalize((1, 0, 0, 0) + scale * a[3:7])."""
+    joint_scale: float = 0.15
+    """Radians of joint-target displacement per unit action per step."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ResetConfig:
+    """Initial conditions: taxonomy, target wrist orientation and initial wrist position."""
+
+    elevation_deg: tuple[float, float] = (15.0, 75.0)
+    """Approach elevation range above the table plane (degrees)."""
+    roll_deg: float = 30.0
+    """Uniform roll of the wrist about the approach direction, +- this (degrees)."""
+    standoff: tuple[float, float] = (0.05, 0.12)
+    """Initial palm distance from the object's surface along the approach direction (m)."""
+    position_noise: float = 0.02
+    """Uniform noise on the initial wrist position, per axis (m)."""
+    min_wrist_height: float = 0.04
+    yaw: bool = True
+    """Random object yaw about the table normal."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ObservationConfig:
+    """Blocks of the teacher observation; switch one off for an ablation (e.g. bps=false)."""
+
+    hand_state: bool = True
+    """s_h = [q, qbar- - q, v_w, w_w, v_o, w_o, c, f]."""
+    grasp_command: bool = True
+    """o_g = [q_ref - q, b, wbar_w]."""
+    x_rel: bool = True
+    d_hand: bool = True
+    d_table: bool = True
+    bps: bool = True
+    bps_points: int = 128
+    bps_radius: float = 0.15
+    """Basis points uniform in a ball of this radius centred on the palm (m)."""
+    force_scale: float = 5.0
+    """Contact forces are observed as log1p(f / force_scale)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class RewardConfig:
+    """r = r_h * alpha_h + r_o * alpha_o - r_pen, and the baselines' additive formulations."""
+
+    formulation: RewardName = "grit"
+    gamma_r: float = 10.0
+    """r_h: hand-centre proximity exp(-gamma_r ||x_rel||)."""
+    gamma_l: float = 20.0
+    """r_h: link-wise object distance exp(-gamma_l ||d_link||)."""
+    gamma_dir: float = 2.0
+    """alpha_dir = exp(-gamma_dir ||d_w - d_trgt||)."""
+    gamma_v: float = 1.0
+    eta: float = 0.1
+    """alpha_vel = exp(-gamma_v (||v_w||^2 + eta ||w_w||^2))."""
+    gamma_a: float = 0.05
+    """alpha_act = exp(-gamma_a ||da_t - da_{t-1}||^2)."""
+    lambda_d: float = 0.5
+    lambda_c: float = 1.0
+    lambda_i: float = 0.5
+    """r_o = sum_l b_l [lambda_d n.n_ref + lambda_c c + lambda_i f]."""
+    force_ref: float = 5.0
+    """f in rewards is min(force / force_ref, 1) (N)."""
+    gamma_ov: float = 1.0
+    eta_o: float = 0.1
+    """alpha_vel (object) = exp(-gamma_ov (||v_o||^2 + eta_o ||w_o||^2))."""
+    gamma_xy: float = 10.0
+    """alpha_xy = exp(-gamma_xy ||x_obj^xy||)."""
+    gamma_m: float = 5.0
+    tau_act: float = 0.5
+    tau_rest: float = 0.2
+    """alpha_mimic = exp(-gamma_m L_mimic) with margins tau_act (engaged digits), tau_rest (others)."""
+    lambda_un_c: float = 0.5
+    lambda_un_i: float = 0.5
+    """r_pen: unintended (hand-table) contacts and impulses."""
+    w_mimic: float = 1.0
+    """naive-sum: r = r_h + r_o - r_pen + w_mimic * alpha_mimic."""
+    tau_eval: float = 0.3
+    """MJE tolerance of the paper's metric."""
+
+
+@dataclasses.dataclass(frozen=True)
+class TaskConfig:
+    """Everything the grasping environment needs besides the hand, templates and objects."""
+
+    physics: PhysicsConfig = dataclasses.field(default_factory=PhysicsConfig)
+    episode: EpisodeConfig = dataclasses.field(default_factory=EpisodeConfig)
+    action: ActionConfig = dataclasses.field(default_factory=ActionConfig)
+    reset: ResetConfig = dataclasses.field(default_factory=ResetConfig)
+    obs: ObservationConfig = dataclasses.field(default_factory=ObservationConfig)
+    reward: RewardConfig = dataclasses.field(default_factory=RewardConfig)
+    max_qvel: float = 200.0
+    """A world whose velocities exceed this (or turn NaN) has exploded: it is reset and counted."""

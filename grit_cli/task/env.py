@@ -1,0 +1,393 @@
+"""The batched grasping environment: taxonomy-conditioned grasp-and-lift on a physics backend.
+
+It implements rsl-rl's VecEnv: `step(actions)` returns a TensorDict of observation groups
+("policy", "critic"), rewards, dones and extras ("time_outs", "log" with every reward term,
+"episode" sums of the episodes that ended this step). Everything stays on the backend's device;
+resets are masked writes, so a step needs no host synchronization.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+
+import mujoco
+import numpy as np
+import torch
+from tensordict import TensorDict
+
+from grit_cli.hands.description import HandDescription
+from grit_cli.sim.backend import Backend
+from grit_cli.sim.scene import Scene, build_scene
+from grit_cli.task import observations as O
+from grit_cli.task import rewards as R
+from grit_cli.task.command import GraspCommand, TemplateTable
+from grit_cli.task.config import TaskConfig
+from grit_cli.task.features import Features, extract
+from grit_cli.task.geometry import (
+    GridSet,
+    basis_points,
+    frame_from_axes,
+    quat_apply,
+    quat_from_axis_angle,
+    quat_mul,
+    quat_normalize,
+    sphere_direction,
+)
+from grit_cli.task.state import GraspState, read_state
+
+EPISODE_KEYS = ("success", "precision", "mje", "lift_height", "length", "failed")
+
+
+def make_backend(scene: Scene, name: str, nworld: int, nsubsteps: int, device: str) -> Backend:
+    """The `cpu` (mujoco.batch) or `warp` (MuJoCo Warp on `device`) backend of a scene."""
+    if name == "cpu":
+        from grit_cli.sim.cpu import CpuBackend
+
+        return CpuBackend(scene.master, scene.fields, nworld, nsubsteps)
+    if name == "warp":
+        from grit_cli.sim.warp import WarpBackend
+
+        return WarpBackend(
+            scene.master, scene.fields, nworld, nsubsteps, device=device,
+            nconmax=scene.physics.nconmax, njmax=scene.physics.njmax,
+        )  # fmt: skip
+    raise ValueError(f"unknown backend {name!r} (cpu or warp)")
+
+
+def _joint_digits(hand: HandDescription, m: mujoco.MjModel, link_digit: np.ndarray) -> np.ndarray:
+    """Digit (1 thumb ... 5 little) moved by each finger actuator: the digit of the links below its joint."""
+    link_body = {m.body(b).id: d for b, d in zip(hand.links, link_digit, strict=True)}
+    out = []
+    for a in hand.actuators:
+        aid = m.actuator(a).id
+        trn = m.actuator_trnid[aid, 0]
+        if m.actuator_trntype[aid] == mujoco.mjtTrn.mjTRN_TENDON:
+            trn = m.wrap_objid[m.tendon_adr[trn]]
+        body = m.jnt_bodyid[trn]
+        digits = {d for b, d in link_body.items() if d > 0 and _is_descendant(m, b, body)}
+        out.append(min(digits) if digits else 0)
+    return np.array(out)
+
+
+def _is_descendant(m: mujoco.MjModel, b: int, ancestor: int) -> bool:
+    while b > 0:
+        if b == ancestor:
+            return True
+        b = m.body_parentid[b]
+    return False
+
+
+def _tips(m: mujoco.MjModel, hand: HandDescription) -> np.ndarray:
+    """The last link of each digit (deepest in the tree)."""
+    depth = []
+    for b in hand.links:
+        i, d = m.body(b).id, 0
+        while i > 0:
+            i, d = m.body_parentid[i], d + 1
+        depth.append(d)
+    digit = np.array(hand.link_digit)
+    tip = np.zeros(len(depth), dtype=bool)
+    for dg in set(digit.tolist()) - {0}:
+        ids = np.flatnonzero(digit == dg)
+        tip[ids[np.argmax(np.array(depth)[ids])]] = True
+    return tip
+
+
+class GraspEnv:
+    """nworld grasping episodes at once; world w grasps object w % nobject."""
+
+    def __init__(
+        self,
+        hand: HandDescription,
+        templates: Sequence,
+        objects: Sequence,
+        cfg: TaskConfig | None = None,
+        num_envs: int = 16,
+        backend: str = "cpu",
+        device: str = "cpu",
+        seed: int = 0,
+    ):
+        self.cfg = cfg or TaskConfig()
+        self.hand = hand
+        self.objects = list(objects)
+        self.scene = build_scene(hand, self.objects, self.cfg.physics)
+        ep = self.cfg.episode
+        nsub = round(ep.control_dt / self.cfg.physics.timestep)
+        if abs(nsub * self.cfg.physics.timestep - ep.control_dt) > 1e-9 or nsub < 1:
+            raise ValueError("episode.control_dt must be a multiple of physics.timestep")
+        self.sim = make_backend(self.scene, backend, num_envs, nsub, device)
+        self.device = self.sim.device
+        self.num_envs = num_envs
+        self.gen = torch.Generator(device=self.device).manual_seed(seed)
+        m = self.scene.master
+        idx = self.scene.index
+        dev = self.device
+        t = lambda x, dt=torch.float32: torch.as_tensor(np.asarray(x), dtype=dt, device=dev)  # noqa: E731
+        self._idx = {
+            "actuators": t(idx.actuators, torch.long), "pad_sites": t(idx.pad_sites, torch.long),
+            "obj_adr": t(idx.obj_sensor_adr, torch.long), "obj_link": t(idx.obj_sensor_link, torch.long),
+            "tab_adr": t(idx.table_sensor_adr, torch.long), "tab_link": t(idx.table_sensor_link, torch.long),
+        }  # fmt: skip
+        link_digit = np.array(hand.link_digit)
+        self.templates = TemplateTable.from_templates(
+            templates, _joint_digits(hand, m, link_digit), link_digit, dev
+        )
+        self.D, self.L = hand.D, hand.L
+        self.num_actions = 7 + self.D
+        self.q_limits = t(hand.q_limits(m))
+        self.palm_link = int(np.flatnonzero(link_digit == 0)[0])
+        self.palm_normal = t(hand.palm_normal)
+        self.finger_axis = t(hand.finger_axis)
+        tip = _tips(m, hand)
+        # objects: per object rows, gathered per world through world_object
+        self.world_object = self.sim.world_object.to(dev)
+        self.obj_rest = t([o.rest_height for o in self.objects])[self.world_object]
+        self.obj_mass = t([o.mass for o in self.objects])[self.world_object]
+        self.obj_radius = t([0.5 * float(np.linalg.norm(o.extents[:2])) for o in self.objects])[
+            self.world_object
+        ]
+        self.centroid = t([np.mean(o.surface_points, axis=0) for o in self.objects])[self.world_object]
+        self.grids = GridSet(
+            [o.grid.origin for o in self.objects], [o.grid.spacing for o in self.objects],
+            [o.grid.distance for o in self.objects], [o.grid.closest for o in self.objects], dev,
+        )  # fmt: skip
+        oc = self.cfg.obs
+        self.basis = basis_points(oc.bps_points, oc.bps_radius).to(dev) if oc.bps else None
+        # the open hand every episode starts from: q = 0 clipped into the limits, as joint positions
+        d = mujoco.MjData(m)
+        self.q_open = self.q_limits.clamp(min=0.0)[:, 0].clamp(max=self.q_limits[:, 1])
+        hand.set_q(m, d, self.q_open.cpu().numpy())
+        self.qpos_open = t(d.qpos.copy())
+        W, A = num_envs, self.num_actions
+        self.cmd = GraspCommand.empty(W, self.templates, dev)
+        self.q_target = self.q_open.repeat(W, 1)
+        self.action = torch.zeros(W, A, device=dev)
+        self.prev_action = torch.zeros(W, A, device=dev)
+        self.obj_start = torch.zeros(W, 3, device=dev)
+        self.episode_length_buf = torch.zeros(W, dtype=torch.long, device=dev)
+        self.grasp_steps = round(ep.grasp_time / ep.control_dt)
+        self.lift_steps = round(ep.lift_time / ep.control_dt)
+        self.max_episode_length = self.grasp_steps + self.lift_steps + round(ep.hold_time / ep.control_dt)
+        self._stats = {
+            k: torch.zeros(W, device=dev)
+            for k in ("hold", "prec_num", "prec_den", "mje", "hold_steps", "lift")
+        }
+        self._success = torch.zeros(W, dtype=torch.bool, device=dev)
+        self.last_episode = {k: torch.zeros(W, device=dev) for k in EPISODE_KEYS}
+        self.n_failed = torch.zeros((), dtype=torch.long, device=dev)
+        self._ctx_static = dict(is_tip=t(tip, torch.bool), is_thumb=t(link_digit == 1, torch.bool),
+                                is_palm=t(link_digit == 0, torch.bool))  # fmt: skip
+        self.forced: dict[str, torch.Tensor] = {}  # eval: fixed taxonomy / azimuth per world
+        self._fresh = torch.ones(W, dtype=torch.bool, device=dev)
+        self.reset(torch.ones(W, dtype=torch.bool, device=dev))
+        self.sim.kinematics()
+        self.state, self.features = self._observe()
+
+    # ------------------------------------------------------------------ resets
+
+    def _uniform(self, lo: float, hi: float, n: int) -> torch.Tensor:
+        return lo + (hi - lo) * torch.rand(n, generator=self.gen, device=self.device)
+
+    def reset(self, mask: torch.Tensor) -> None:
+        """Start new episodes in the masked worlds: command, object pose, wrist pose, open hand."""
+        W, dev, rc = self.num_envs, self.device, self.cfg.reset
+        tax = self.forced.get("tax")
+        if tax is None:
+            tax = torch.randint(len(self.templates), (W,), generator=self.gen, device=dev)
+        az = self.forced.get("azimuth")
+        if az is None:
+            az = self._uniform(0.0, 2 * math.pi, W)
+        el = self.forced.get("elevation")
+        if el is None:
+            el = self._uniform(*(math.radians(x) for x in rc.elevation_deg), W)
+        roll = self._uniform(-math.radians(rc.roll_deg), math.radians(rc.roll_deg), W)
+        d = sphere_direction(az, el)  # from the wrist toward the object
+        # fingers across the approach direction, thumb side up: the grasp a person makes from that side
+        up = torch.tensor([0.0, 0.0, 1.0], device=dev).expand(W, 3)
+        side = torch.cross(up, d, dim=-1)
+        side = torch.where(
+            side.norm(dim=-1, keepdim=True) < 1e-4, torch.tensor([0.0, 1.0, 0.0], device=dev), side
+        )
+        wq = frame_from_axes(d, side, self.palm_normal, self.finger_axis)
+        wq = quat_mul(quat_from_axis_angle(d, roll), wq)
+        self.cmd.assign(mask, self.templates, tax, wq, d, az, el)
+        # object at rest, random yaw
+        yaw = self._uniform(0.0, 2 * math.pi, W) if rc.yaw else torch.zeros(W, device=dev)
+        if "yaw" in self.forced:
+            yaw = self.forced["yaw"]
+        oq = quat_from_axis_angle(up, yaw)
+        op = torch.zeros(W, 3, device=dev)
+        op[:, 2] = self.obj_rest
+        # wrist: palm centre backed off from the object along -d, plus noise, kept above the table
+        palm_offset = self._palm_offset
+        standoff = self._uniform(*rc.standoff, W)
+        palm = op - d * (self.obj_radius + standoff)[:, None]
+        noise = (torch.rand(W, 3, generator=self.gen, device=dev) * 2 - 1) * rc.position_noise
+        wp = palm - quat_apply(wq, palm_offset.expand(W, 3)) + noise
+        wp[:, 2] = wp[:, 2].clamp(min=rc.min_wrist_height)
+        qpos = self.qpos_open.expand(W, -1).clone()
+        h, o = self.scene.index.hand_qpos, self.scene.index.object_qpos
+        qpos[:, h : h + 3], qpos[:, h + 3 : h + 7] = wp, wq
+        qpos[:, o : o + 3], qpos[:, o + 3 : o + 7] = op, oq
+        self.sim.set("qpos", qpos, mask)
+        self.sim.set("qvel", torch.zeros(W, self.scene.master.nv, device=dev), mask)
+        self.sim.set("mocap_pos", wp[:, None], mask)
+        self.sim.set("mocap_quat", wq[:, None], mask)
+        ctrl = torch.zeros(W, self.scene.master.nu, device=dev)
+        ctrl[:, self._idx["actuators"]] = self.q_open
+        self.sim.set("ctrl", ctrl, mask)
+        m1 = mask[:, None]
+        self.q_target.copy_(torch.where(m1, self.q_open.expand(W, -1), self.q_target))
+        self.action.masked_fill_(m1, 0.0)
+        self.prev_action.masked_fill_(m1, 0.0)
+        self.obj_start.copy_(torch.where(m1, op, self.obj_start))
+        self.episode_length_buf.masked_fill_(mask, 0)
+        for v in self._stats.values():
+            v.masked_fill_(mask, 0.0)
+        self._success.masked_fill_(mask, False)
+        self._fresh |= mask
+
+    @property
+    def _palm_offset(self) -> torch.Tensor:
+        """The palm pad's position in the hand frame at the open hand (cached)."""
+        if not hasattr(self, "_palm_offset_v"):
+            m = self.scene.master
+            d = mujoco.MjData(m)
+            self.hand.set_q(m, d, self.q_open.cpu().numpy())
+            p, _ = self.hand.pad_frames(m, d)
+            self._palm_offset_v = torch.as_tensor(p[self.palm_link], dtype=torch.float32, device=self.device)
+        return self._palm_offset_v
+
+    # ------------------------------------------------------------------ stepping
+
+    def _observe(self) -> tuple[GraspState, Features]:
+        s = read_state(self.sim, self.scene.index, self._idx, self._fresh)
+        ft = extract(
+            s, self.grids, self.world_object, self.centroid, self.palm_link, self.palm_normal, self.basis
+        )
+        return s, ft
+
+    def get_observations(self) -> TensorDict:
+        return self._obs(self.state, self.features)
+
+    def _obs(self, s: GraspState, ft: Features) -> TensorDict:
+        blocks = O.teacher_blocks(s, ft, self.cmd, self.q_target, self.cfg.obs)
+        policy = torch.cat(list(blocks.values()), dim=-1)
+        t = self.episode_length_buf.float() / self.max_episode_length
+        lifted = (s.obj_table - self.obj_rest)[:, None]
+        critic = torch.cat((policy, t[:, None], lifted, self._success.float()[:, None]), dim=-1)
+        return TensorDict({"policy": policy, "critic": critic}, batch_size=[self.num_envs])
+
+    def step(self, actions: torch.Tensor):
+        cfg, ep, W = self.cfg, self.cfg.episode, self.num_envs
+        a = actions.to(self.device).clamp(-1.0, 1.0)
+        s = self.state
+        self.prev_action.copy_(self.action)
+        self.action.copy_(a)
+        ac = cfg.action
+        identity = torch.tensor([1.0, 0.0, 0.0, 0.0], device=self.device)
+        dq = quat_normalize(identity + ac.wrist_rot_scale * a[:, 3:7])
+        target_pos = s.wrist_pos + quat_apply(s.wrist_quat, ac.wrist_pos_scale * a[:, :3])
+        target_quat = quat_normalize(quat_mul(s.wrist_quat, dq))
+        t = self.episode_length_buf
+        lifting = (t >= self.grasp_steps) & (t < self.grasp_steps + self.lift_steps)
+        target_pos[:, 2] += lifting.float() * (ep.lift_height / max(self.lift_steps, 1))
+        q_target = torch.minimum(
+            torch.maximum(s.q + ac.joint_scale * a[:, 7:], self.q_limits[:, 0]), self.q_limits[:, 1]
+        )
+        self.q_target.copy_(q_target)
+        ctrl = self.sim.get("ctrl").clone()
+        ctrl[:, self._idx["actuators"]] = q_target
+        self.sim.set("ctrl", ctrl)
+        self.sim.set("mocap_pos", target_pos[:, None])
+        self.sim.set("mocap_quat", target_quat[:, None])
+        self.sim.step()
+        self._fresh.zero_()
+        qpos, qvel = self.sim.get("qpos"), self.sim.get("qvel")
+        failed = self.sim.failed() | ~torch.isfinite(qpos).all(-1) | ~torch.isfinite(qvel).all(-1)
+        failed |= qvel.abs().amax(-1) > cfg.max_qvel
+        s, ft = _sanitize(*self._observe(), failed)
+        self.episode_length_buf += 1
+        ctx = R.RewardContext(
+            action=self.action, prev_action=self.prev_action, obj_start=self.obj_start, obj_mass=self.obj_mass,
+            grasp_phase=t < self.grasp_steps, control_dt=ep.control_dt, **self._ctx_static,
+        )  # fmt: skip
+        terms = R.compute(s, ft, self.cmd, ctx, cfg.reward)
+        reward = torch.where(failed, torch.zeros_like(terms["total"]), terms["total"])
+        # episode bookkeeping: the paper's success, contact precision and MJE while holding
+        height = s.obj_table - self.obj_rest
+        lifted = (height >= ep.success_height) & ~failed
+        st = self._stats
+        st["hold"].copy_(torch.where(lifted, st["hold"] + ep.control_dt, torch.zeros_like(st["hold"])))
+        self._success |= st["hold"] >= ep.success_hold - 1e-6
+        hf = lifted.float()
+        st["prec_num"] += hf * (s.c * self.cmd.b).sum(-1)
+        st["prec_den"] += hf * s.c.sum(-1)
+        st["mje"] += hf * R.mje(s.q, self.cmd.q_ref, cfg.reward.tau_eval)
+        st["hold_steps"] += hf
+        st["lift"].copy_(torch.maximum(st["lift"], torch.where(failed, 0.0, height)))
+        fell = height < -ep.fall_height
+        pushed = (s.obj_pos[:, :2] - self.obj_start[:, :2]).norm(dim=-1) > ep.max_object_xy
+        terminated = failed | fell | pushed
+        time_out = self.episode_length_buf >= self.max_episode_length
+        done = terminated | time_out
+        self._record(done, failed)
+        self.n_failed += failed.sum()
+        extras = {
+            "time_outs": time_out & ~terminated,
+            "log": {f"/reward/{k}": v.mean() for k, v in terms.items()},
+            "episode": self._episode_sums(done),
+        }
+        self.reset(done)
+        # position-level fields at the new state in every world (reset ones included), on both backends
+        self.sim.kinematics()
+        s, ft = self._observe()
+        self.state, self.features = s, ft
+        return self._obs(s, ft), reward, done.float(), extras
+
+    def _record(self, done: torch.Tensor, failed: torch.Tensor) -> None:
+        st = self._stats
+        hs = st["hold_steps"].clamp_min(1.0)
+        prec = torch.where(st["prec_den"] > 0, st["prec_num"] / st["prec_den"].clamp_min(1e-9), torch.nan)
+        values = {
+            "success": self._success.float(),
+            "precision": prec,
+            "mje": torch.where(st["hold_steps"] > 0, st["mje"] / hs, torch.nan),
+            "lift_height": st["lift"],
+            "length": self.episode_length_buf.float(),
+            "failed": failed.float(),
+        }
+        for k, v in values.items():
+            self.last_episode[k].copy_(torch.where(done, v, self.last_episode[k]))
+
+    def _episode_sums(self, done: torch.Tensor) -> dict[str, torch.Tensor]:
+        """Sums and counts over the episodes that ended this step (the trainer averages them)."""
+        d = done.float()
+        out = {"count": d.sum()}
+        for k in ("success", "lift_height", "failed"):
+            out[k] = (self.last_episode[k] * d).sum()
+        for k in ("precision", "mje"):
+            v = self.last_episode[k]
+            ok = d * torch.isfinite(v).float()
+            out[k] = torch.nan_to_num(v * ok).sum()
+            out[f"{k}_count"] = ok.sum()
+        small = self.templates.two_three[self.cmd.tax].float()
+        out["success_2_3"] = (self.last_episode["success"] * d * small).sum()
+        out["count_2_3"] = (d * small).sum()
+        return out
+
+
+def _sanitize(s: GraspState, ft: Features, failed: torch.Tensor) -> tuple[GraspState, Features]:
+    """Zero the state of exploded worlds so NaN never reaches rewards or observations."""
+
+    def clean(x):
+        if x is None:
+            return None
+        m = failed.reshape(-1, *([1] * (x.ndim - 1)))
+        return torch.where(m | ~torch.isfinite(x), torch.zeros_like(x), x)
+
+    s = GraspState(**{f.name: clean(getattr(s, f.name)) for f in dataclasses.fields(s)})
+    ft = Features(**{f.name: clean(getattr(ft, f.name)) for f in dataclasses.fields(ft)})
+    return s, ft

@@ -1,0 +1,187 @@
+"""Reward terms (paper Sec. "Taxonomy-condition Control Policy") and the formulations built from them.
+
+Each term is a pure function of the batched state; `compute` combines them as the chosen
+formulation does and returns every term, logged as reward/<name>:
+  grit       r = r_h * alpha_h + r_o * alpha_o - r_pen       (multiplicative composite)
+  naive-sum  r = r_h + r_o - r_pen + w_mimic * alpha_mimic   (the paper's additive variant)
+  rdg        RobustDexGrasp's additive reward (shared/docs/baselines.md), on our state
+  graspxl    GraspXL's additive reward, the whole surface graspable
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import torch
+
+from grit_cli.task.command import GraspCommand
+from grit_cli.task.config import RewardConfig
+from grit_cli.task.features import Features
+from grit_cli.task.state import GraspState
+
+
+@dataclasses.dataclass
+class RewardContext:
+    """What the terms need besides the state: the previous action and episode facts."""
+
+    action: torch.Tensor  # (W, A) this step's action
+    prev_action: torch.Tensor  # (W, A)
+    obj_start: torch.Tensor  # (W, 3) object position at reset
+    obj_mass: torch.Tensor  # (W,)
+    grasp_phase: torch.Tensor  # (W,) bool: before the lift starts
+    is_tip: torch.Tensor  # (L,) bool: the last link of each digit
+    is_thumb: torch.Tensor  # (L,) bool
+    is_palm: torch.Tensor  # (L,) bool
+    control_dt: float
+
+
+# ----------------------------------------------------------------------------- GRIT terms
+
+
+def r_h(ft: Features, cmd: GraspCommand, cfg: RewardConfig) -> torch.Tensor:
+    """Reward approaching: hand-centre proximity plus engaged links' proximity to the surface."""
+    L_plus = cmd.b.sum(-1).clamp_min(1.0)
+    links = (cmd.b * torch.exp(-cfg.gamma_l * ft.d_link)).sum(-1) / L_plus
+    return torch.exp(-cfg.gamma_r * ft.x_rel.norm(dim=-1)) + links
+
+
+def alpha_dir(ft: Features, cmd: GraspCommand, cfg: RewardConfig) -> torch.Tensor:
+    """Attenuate when the wrist's approach direction d_w leaves the target direction d_trgt."""
+    return torch.exp(-cfg.gamma_dir * (ft.d_w - cmd.d_trgt).norm(dim=-1))
+
+
+def alpha_vel(s: GraspState, cfg: RewardConfig) -> torch.Tensor:
+    """Attenuate fast wrist motion."""
+    return torch.exp(-cfg.gamma_v * (s.v_w.square().sum(-1) + cfg.eta * s.w_w.square().sum(-1)))
+
+
+def alpha_act(ctx: RewardContext, cfg: RewardConfig) -> torch.Tensor:
+    """Attenuate abrupt action changes."""
+    return torch.exp(-cfg.gamma_a * (ctx.action - ctx.prev_action).square().sum(-1))
+
+
+def force_term(f: torch.Tensor, cfg: RewardConfig) -> torch.Tensor:
+    return (f / cfg.force_ref).clamp(max=1.0)
+
+
+def r_o(s: GraspState, cmd: GraspCommand, cfg: RewardConfig) -> torch.Tensor:
+    """Reward engaged links touching the object along their template normals, with force."""
+    n_hand = s.to_wrist(s.n)
+    align = (n_hand * cmd.n_ref).sum(-1) * s.c
+    per_link = cfg.lambda_d * align + cfg.lambda_c * s.c + cfg.lambda_i * force_term(s.f, cfg)
+    return (cmd.b * per_link).sum(-1)
+
+
+def alpha_obj(s: GraspState, ctx: RewardContext, cfg: RewardConfig) -> tuple[torch.Tensor, torch.Tensor]:
+    """(alpha_vel, alpha_xy) of the object: attenuate fast object motion and lateral displacement."""
+    vel = torch.exp(-cfg.gamma_ov * (s.v_o.square().sum(-1) + cfg.eta_o * s.w_o.square().sum(-1)))
+    xy = torch.exp(-cfg.gamma_xy * (s.obj_pos[:, :2] - ctx.obj_start[:, :2]).norm(dim=-1))
+    return vel, xy
+
+
+def mimic_loss(q: torch.Tensor, cmd: GraspCommand, tau_act: float, tau_rest: float) -> torch.Tensor:
+    """L_mimic: squared excess of |q - q_ref| over the margins, averaged over active and resting joints."""
+    err = (q - cmd.q_ref).abs()
+    act = cmd.joint_active.float()
+    rest = 1.0 - act
+    e_act = ((err - tau_act).clamp_min(0.0).square() * act).sum(-1) / act.sum(-1).clamp_min(1.0)
+    e_rest = ((err - tau_rest).clamp_min(0.0).square() * rest).sum(-1) / rest.sum(-1).clamp_min(1.0)
+    return e_act + e_rest
+
+
+def alpha_mimic(s: GraspState, cmd: GraspCommand, cfg: RewardConfig) -> torch.Tensor:
+    """Attenuate departures from the template's joint configuration beyond the margins."""
+    return torch.exp(-cfg.gamma_m * mimic_loss(s.q, cmd, cfg.tau_act, cfg.tau_rest))
+
+
+def r_pen(s: GraspState, cmd: GraspCommand, cfg: RewardConfig) -> torch.Tensor:
+    """Penalize hand-table contacts and object contacts on links the template leaves out."""
+    unintended = cfg.lambda_un_c * s.c_un + cfg.lambda_un_i * force_term(s.f_un, cfg)
+    off_template = (1.0 - cmd.b) * (cfg.lambda_c * s.c + cfg.lambda_i * force_term(s.f, cfg))
+    return (unintended + off_template).sum(-1)
+
+
+def mje(q: torch.Tensor, q_ref: torch.Tensor, tau_eval: float) -> torch.Tensor:
+    """The paper's mean joint error: mean over joints of max(|q - q_ref| - tau_eval, 0)^2."""
+    return ((q - q_ref).abs() - tau_eval).clamp_min(0.0).square().mean(-1)
+
+
+# ----------------------------------------------------------------------------- baselines
+
+
+def rdg_reward(s: GraspState, ft: Features, ctx: RewardContext, cfg: RewardConfig) -> dict[str, torch.Tensor]:
+    """RobustDexGrasp's additive reward (authors' coefficients; impulses are force x control period)."""
+    # fingertips x4, the thumb tip x2, other links x1 (distance); tips x3, thumb tip x2, palm 0 (contact)
+    w_dis = torch.where(ctx.is_tip, torch.where(ctx.is_thumb, 2.0, 4.0), 1.0)
+    w_con = torch.where(ctx.is_palm, 0.0, torch.where(ctx.is_tip, torch.where(ctx.is_thumb, 2.0, 3.0), 1.0))
+    imp = s.f * ctx.control_dt
+    imp_un = s.f_un * ctx.control_dt
+    r_dis = -0.5 * (w_dis * ft.d_link).sum(-1)
+    r_contact = 1.5 * (w_con * s.c).sum(-1) + 1.0 * imp.clamp(max=0.1).sum(-1)
+    r_height = 0.03 * torch.log(50.0 * ft.d_table.clamp(0.002, 0.02)).sum(-1) - 1.0 * s.c_un.sum(-1)
+    r_height = r_height - 0.5 * imp_un.sum(-1)
+    v_w = s.v_w.norm(dim=-1)
+    wrist = -1.0 * torch.where(v_w > 0.25, 10.0 * v_w, v_w) - 0.1 * s.w_w.norm(dim=-1)
+    # object motion is penalized while grasping; in the lift the object is meant to move
+    g = ctx.grasp_phase.float()
+    obj = g * (
+        -15.0 * s.v_o.norm(dim=-1) - 0.2 * s.w_o.norm(dim=-1) - 5.0 * (s.obj_pos - ctx.obj_start).norm(dim=-1)
+    )
+    r_reg = wrist + obj
+    return {"r_dis": r_dis, "r_contact": r_contact, "r_height": r_height, "r_reg": r_reg,
+            "total": r_dis + r_contact + r_height + r_reg}  # fmt: skip
+
+
+def graspxl_reward(
+    s: GraspState, ft: Features, cmd: GraspCommand, ctx: RewardContext, cfg: RewardConfig
+) -> dict[str, torch.Tensor]:
+    """GraspXL's additive reward with the whole object surface graspable (no part labels here)."""
+    r_goal = -0.01 * (ft.d_w - cmd.d_trgt).norm(dim=-1) - 10.0 * ft.x_rel.norm(dim=-1)
+    cap = 5.0 * ctx.obj_mass * 9.81
+    imp = torch.minimum(s.f, cap[:, None]) * ctx.control_dt
+    contact = 1.0 * s.c.sum(-1) + 0.5 * imp.sum(-1) + 0.3 * torch.exp(-20.0 * ft.d_link).sum(-1)
+    vel = -0.001 * s.v_w.square().sum(-1) - 0.0001 * s.w_w.square().sum(-1)
+    vel = vel - 1.5 * s.v_o.square().sum(-1) - 0.01 * s.w_o.square().sum(-1)
+    r_grasp = contact + vel.clamp(min=-0.75)
+    return {"r_goal": r_goal, "r_grasp": r_grasp, "total": r_goal + r_grasp}
+
+
+# ----------------------------------------------------------------------------- formulations
+
+
+def compute(
+    s: GraspState, ft: Features, cmd: GraspCommand, ctx: RewardContext, cfg: RewardConfig
+) -> dict[str, torch.Tensor]:
+    """Every term of the GRIT reward plus the chosen formulation's total (key 'total')."""
+    a_dir, a_vel, a_act = alpha_dir(ft, cmd, cfg), alpha_vel(s, cfg), alpha_act(ctx, cfg)
+    o_vel, o_xy = alpha_obj(s, ctx, cfg)
+    a_mimic = alpha_mimic(s, cmd, cfg)
+    terms = {
+        "r_h": r_h(ft, cmd, cfg),
+        "alpha_dir": a_dir,
+        "alpha_vel": a_vel,
+        "alpha_act": a_act,
+        "alpha_h": a_dir * a_vel * a_act,
+        "r_o": r_o(s, cmd, cfg),
+        "alpha_obj_vel": o_vel,
+        "alpha_xy": o_xy,
+        "alpha_obj": o_vel * o_xy,
+        "alpha_mimic": a_mimic,
+        "alpha_o": o_vel * o_xy * a_mimic,
+        "r_pen": r_pen(s, cmd, cfg),
+    }
+    if cfg.formulation == "grit":
+        terms["total"] = terms["r_h"] * terms["alpha_h"] + terms["r_o"] * terms["alpha_o"] - terms["r_pen"]
+    elif cfg.formulation == "naive-sum":
+        terms["total"] = terms["r_h"] + terms["r_o"] - terms["r_pen"] + cfg.w_mimic * a_mimic
+    elif cfg.formulation == "rdg":
+        parts = rdg_reward(s, ft, ctx, cfg)
+        terms.update({f"rdg/{k}": v for k, v in parts.items() if k != "total"})
+        terms["total"] = parts["total"]
+    elif cfg.formulation == "graspxl":
+        parts = graspxl_reward(s, ft, cmd, ctx, cfg)
+        terms.update({f"graspxl/{k}": v for k, v in parts.items() if k != "total"})
+        terms["total"] = parts["total"]
+    else:
+        raise ValueError(f"unknown reward formulation {cfg.formulation!r}")
+    return terms
