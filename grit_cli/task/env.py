@@ -281,7 +281,7 @@ class GraspEnv:
         return TensorDict({"policy": policy, "critic": critic}, batch_size=[self.num_envs])
 
     def step(self, actions: torch.Tensor):
-        cfg, ep, W = self.cfg, self.cfg.episode, self.num_envs
+        cfg, ep = self.cfg, self.cfg.episode
         a = actions.to(self.device).clamp(-1.0, 1.0)
         s = self.state
         self.prev_action.copy_(self.action)
@@ -311,8 +311,9 @@ class GraspEnv:
         s, ft = _sanitize(*self._observe(), failed)
         self.episode_length_buf += 1
         ctx = R.RewardContext(
-            action=self.action, prev_action=self.prev_action, obj_start=self.obj_start, obj_mass=self.obj_mass,
-            grasp_phase=t < self.grasp_steps, control_dt=ep.control_dt, **self._ctx_static,
+            action=self.action, prev_action=self.prev_action, obj_start=self.obj_start,
+            obj_mass=self.obj_mass, grasp_phase=t < self.grasp_steps, control_dt=ep.control_dt,
+            **self._ctx_static,
         )  # fmt: skip
         terms = R.compute(s, ft, self.cmd, ctx, cfg.reward)
         reward = torch.where(failed, torch.zeros_like(terms["total"]), terms["total"])

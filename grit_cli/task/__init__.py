@@ -1,0 +1,1 @@
+"""The grasping MDP: command, state, features, observations, rewards, the environment."""
