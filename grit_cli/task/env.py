@@ -179,6 +179,10 @@ class GraspEnv:
         self.n_failed = torch.zeros((), dtype=torch.long, device=dev)
         self._ctx_static = dict(is_tip=t(tip, torch.bool), is_thumb=t(link_digit == 1, torch.bool),
                                 is_palm=t(link_digit == 0, torch.bool))  # fmt: skip
+        # constants on the device, made once: creating them per step would copy from the host each time
+        self._up = t([0.0, 0.0, 1.0])
+        self._ey = t([0.0, 1.0, 0.0])
+        self._qid = t([1.0, 0.0, 0.0, 0.0])
         self.forced: dict[str, torch.Tensor] = {}  # eval: fixed taxonomy / azimuth per world
         self._fresh = torch.ones(W, dtype=torch.bool, device=dev)
         self.reset(torch.ones(W, dtype=torch.bool, device=dev))
@@ -205,10 +209,10 @@ class GraspEnv:
         roll = self._uniform(-math.radians(rc.roll_deg), math.radians(rc.roll_deg), W)
         d = sphere_direction(az, el)  # from the wrist toward the object
         # fingers across the approach direction, thumb side up: the grasp a person makes from that side
-        up = torch.tensor([0.0, 0.0, 1.0], device=dev).expand(W, 3)
+        up = self._up.expand(W, 3)
         side = torch.cross(up, d, dim=-1)
         side = torch.where(
-            side.norm(dim=-1, keepdim=True) < 1e-4, torch.tensor([0.0, 1.0, 0.0], device=dev), side
+            side.norm(dim=-1, keepdim=True) < 1e-4, self._ey, side
         )
         wq = frame_from_axes(d, side, self.palm_normal, self.finger_axis)
         wq = quat_mul(quat_from_axis_angle(d, roll), wq)
@@ -287,8 +291,7 @@ class GraspEnv:
         self.prev_action.copy_(self.action)
         self.action.copy_(a)
         ac = cfg.action
-        identity = torch.tensor([1.0, 0.0, 0.0, 0.0], device=self.device)
-        dq = quat_normalize(identity + ac.wrist_rot_scale * a[:, 3:7])
+        dq = quat_normalize(self._qid + ac.wrist_rot_scale * a[:, 3:7])
         target_pos = s.wrist_pos + quat_apply(s.wrist_quat, ac.wrist_pos_scale * a[:, :3])
         target_quat = quat_normalize(quat_mul(s.wrist_quat, dq))
         t = self.episode_length_buf

@@ -108,6 +108,7 @@ class GridSet:
         self.origin = torch.as_tensor(np.asarray(origin), dtype=torch.float32, device=device)
         self.spacing = torch.as_tensor(np.asarray(spac), dtype=torch.float32, device=device)  # (N, 3)
         self.shape = torch.as_tensor(shape, device=device)
+        self.dims = tuple(int(x) for x in shape)  # host copy: indexing must not read a device tensor
         self.values = torch.stack(vols).permute(0, 2, 3, 4, 1).reshape(-1, 4).to(device)
         self.cells = int(np.prod(shape))
         self.upper = self.origin + self.spacing * (self.shape - 1).float()
@@ -122,7 +123,7 @@ class GridSet:
         i0 = torch.minimum(i0, (self.shape - 2).float())
         t = g - i0
         i0 = i0.long()
-        X, Y, Z = (int(s) for s in self.shape)
+        _, Y, Z = self.dims
         base = obj[:, None] * self.cells
         out = 0.0
         for dx in (0, 1):

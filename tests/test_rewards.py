@@ -1,0 +1,147 @@
+"""Reward terms against hand-computed values on constructed states (no physics)."""
+
+import math
+
+import pytest
+import torch
+
+from grit_cli.task import rewards as R
+from grit_cli.task.command import GraspCommand
+from grit_cli.task.config import RewardConfig
+from grit_cli.task.features import Features
+from grit_cli.task.state import GraspState
+
+W, D, L = 2, 4, 3
+
+
+def make_state(**kw) -> GraspState:
+    z = torch.zeros
+    base = dict(
+        wrist_pos=z(W, 3), wrist_quat=torch.tensor([[1.0, 0, 0, 0]] * W), v_w=z(W, 3), w_w=z(W, 3),
+        obj_pos=z(W, 3), obj_quat=torch.tensor([[1.0, 0, 0, 0]] * W), v_o=z(W, 3), w_o=z(W, 3), q=z(W, D),
+        pad_pos=z(W, L, 3), c=z(W, L), f=z(W, L), n=z(W, L, 3), c_un=z(W, L), f_un=z(W, L), obj_table=z(W),
+    )  # fmt: skip
+    base.update(kw)
+    return GraspState(**base)
+
+
+def make_features(**kw) -> Features:
+    z = torch.zeros
+    base = dict(palm_pos=z(W, 3), x_rel=z(W, 3), d_hand=z(W, L, 3), d_link=z(W, L), d_table=z(W, L), bps=None,
+                d_w=torch.tensor([[0.0, 0, -1]] * W))  # fmt: skip
+    base.update(kw)
+    return Features(**base)
+
+
+def make_cmd(**kw) -> GraspCommand:
+    z = torch.zeros
+    base = dict(
+        tax=torch.zeros(W, dtype=torch.long), q_ref=z(W, D), b=torch.tensor([[1.0, 1, 0]] * W), p_ref=z(W, L, 3),
+        n_ref=torch.tensor([[[0.0, 0, 1]] * L] * W), joint_active=torch.tensor([[True, True, False, False]] * W),
+        wrist_quat=torch.tensor([[1.0, 0, 0, 0]] * W), d_trgt=torch.tensor([[0.0, 0, -1]] * W), azimuth=z(W),
+        elevation=z(W),
+    )  # fmt: skip
+    base.update(kw)
+    return GraspCommand(**base)
+
+
+def ctx(action=None, prev=None) -> R.RewardContext:
+    A = 7 + D
+    return R.RewardContext(
+        action=torch.zeros(W, A) if action is None else action, prev_action=torch.zeros(W, A) if prev is None else prev,
+        obj_start=torch.zeros(W, 3), obj_mass=torch.ones(W), grasp_phase=torch.ones(W, dtype=torch.bool),
+        is_tip=torch.tensor([False, True, True]), is_thumb=torch.tensor([False, False, True]),
+        is_palm=torch.tensor([True, False, False]), control_dt=0.05,
+    )  # fmt: skip
+
+
+CFG = RewardConfig()
+
+
+def test_r_h():
+    ft = make_features(
+        x_rel=torch.tensor([[0.1, 0, 0], [0, 0, 0]]), d_link=torch.tensor([[0.05, 0.0, 0.0]] * W)
+    )
+    r = R.r_h(ft, make_cmd(), CFG)
+    # exp(-10 * 0.1) + (exp(-20 * 0.05) + exp(0)) / 2 engaged links (the third is not engaged)
+    assert r[0] == pytest.approx(math.exp(-1.0) + (math.exp(-1.0) + 1.0) / 2)
+    assert r[1] == pytest.approx(1.0 + (math.exp(-1.0) + 1.0) / 2)
+
+
+def test_alpha_dir_vel_act():
+    ft = make_features(d_w=torch.tensor([[0.0, 0, -1], [1.0, 0, 0]]))
+    a = R.alpha_dir(ft, make_cmd(), CFG)
+    assert a[0] == pytest.approx(1.0) and a[1] == pytest.approx(math.exp(-2.0 * math.sqrt(2.0)))
+    s = make_state(v_w=torch.tensor([[0.3, 0, 0], [0, 0, 0]]), w_w=torch.tensor([[0.0, 0, 0], [0, 2.0, 0]]))
+    v = R.alpha_vel(s, CFG)
+    assert v[0] == pytest.approx(math.exp(-0.09)) and v[1] == pytest.approx(math.exp(-0.1 * 4.0))
+    act = torch.zeros(W, 7 + D)
+    act[0, 0] = 2.0
+    assert R.alpha_act(ctx(action=act), CFG)[0] == pytest.approx(math.exp(-0.05 * 4.0))
+
+
+def test_r_o_counts_only_engaged_links_and_aligns_normals():
+    c = torch.tensor([[1.0, 1, 1], [1.0, 0, 0]])
+    n = torch.tensor([[[0.0, 0, 1], [0, 0, -1], [0, 0, 1]], [[1.0, 0, 0], [0, 0, 0], [0, 0, 0]]])
+    f = torch.tensor([[10.0, 2.5, 10.0], [5.0, 0, 0]])
+    r = R.r_o(make_state(c=c, n=n, f=f), make_cmd(), CFG)
+    # link 0: 0.5*1 + 1 + 0.5*min(10/5, 1); link 1: 0.5*(-1) + 1 + 0.5*0.5; link 2 not engaged
+    assert r[0] == pytest.approx((0.5 + 1 + 0.5) + (-0.5 + 1 + 0.25))
+    assert r[1] == pytest.approx(0.0 + 1 + 0.5)
+
+
+def test_alpha_obj_and_mimic():
+    s = make_state(
+        v_o=torch.tensor([[0.1, 0, 0], [0, 0, 0]]), obj_pos=torch.tensor([[0.0, 0, 0], [0.03, 0.04, 0.2]])
+    )
+    vel, xy = R.alpha_obj(s, ctx(), CFG)
+    assert vel[0] == pytest.approx(math.exp(-0.01)) and xy[1] == pytest.approx(math.exp(-10 * 0.05))
+    q = torch.tensor([[0.7, 0.0, 0.5, 0.1], [0.0, 0.0, 0.0, 0.0]])
+    loss = R.mimic_loss(q, make_cmd(), CFG.tau_act, CFG.tau_rest)
+    # active joints 0, 1 (margin 0.5): (0.2^2 + 0) / 2; resting 2, 3 (margin 0.2): (0.3^2 + 0) / 2
+    assert loss[0] == pytest.approx(0.04 / 2 + 0.09 / 2)
+    assert loss[1] == 0.0
+    assert R.alpha_mimic(make_state(q=q), make_cmd(), CFG)[0] == pytest.approx(math.exp(-5 * (0.02 + 0.045)))
+
+
+def test_r_pen_unintended_and_off_template():
+    s = make_state(c=torch.tensor([[0.0, 0, 1], [0, 0, 0]]), f=torch.tensor([[0.0, 0, 10], [0, 0, 0]]),
+                   c_un=torch.tensor([[0.0, 0, 0], [1, 1, 0]]), f_un=torch.tensor([[0.0, 0, 0], [2.5, 0, 0]]))  # fmt: skip
+    p = R.r_pen(s, make_cmd(), CFG)
+    assert p[0] == pytest.approx(1.0 * 1 + 0.5 * 1.0)  # link 2 touches the object but is not engaged
+    assert p[1] == pytest.approx(0.5 * 2 + 0.5 * 0.5)  # two table contacts, one with 2.5 N
+
+
+def test_mje_tolerance():
+    q = torch.tensor([[0.5, 0.1, -0.4, 0.0]])
+    assert R.mje(q, torch.zeros(1, D), 0.3)[0] == pytest.approx((0.2**2 + 0.1**2) / 4)
+
+
+def test_formulations_combine_the_same_terms():
+    s = make_state(
+        c=torch.tensor([[1.0, 1, 0]] * W), n=torch.tensor([[[0.0, 0, 1]] * L] * W), f=torch.full((W, L), 5.0)
+    )
+    ft = make_features(x_rel=torch.tensor([[0.05, 0, 0]] * W))
+    grit = R.compute(s, ft, make_cmd(), ctx(), CFG)
+    assert torch.allclose(
+        grit["total"], grit["r_h"] * grit["alpha_h"] + grit["r_o"] * grit["alpha_o"] - grit["r_pen"]
+    )
+    naive = R.compute(s, ft, make_cmd(), ctx(), RewardConfig(formulation="naive-sum", w_mimic=2.0))
+    assert torch.allclose(
+        naive["total"], naive["r_h"] + naive["r_o"] - naive["r_pen"] + 2.0 * naive["alpha_mimic"]
+    )
+    for name in ("rdg", "graspxl"):
+        t = R.compute(s, ft, make_cmd(), ctx(), RewardConfig(formulation=name))
+        parts = [v for k, v in t.items() if k.startswith(f"{name}/")]
+        assert parts and torch.allclose(t["total"], sum(parts))
+        assert torch.isfinite(t["total"]).all()
+
+
+def test_rdg_contact_weights():
+    s = make_state(c=torch.tensor([[1.0, 1, 1]] * W))
+    ft = make_features(d_table=torch.full((W, L), 0.05), d_link=torch.tensor([[0.01, 0.01, 0.01]] * W))
+    t = R.rdg_reward(s, ft, ctx(), CFG)
+    # contact weights: palm 0, finger tip 3, thumb tip 2 -> 1.5 * 5; distances: 1, 4, 2 weights -> -0.5*0.07
+    assert t["r_contact"][0] == pytest.approx(1.5 * 5)
+    assert t["r_dis"][0] == pytest.approx(-0.5 * 0.07)
+    assert t["r_height"][0] == pytest.approx(0.0)  # all links 2 cm or more above the table
