@@ -1,14 +1,46 @@
-"""`grit bench`: not yet implemented; it arrives with issue 5 (environment benchmarks)."""
+"""`grit bench`: throughput measurements (environment; training throughput lives in train-teacher)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Annotated
+
 import typer
 
-from grit_cli.errors import NotYetAvailable
+from grit_cli import console
+from grit_cli.cli.common import Debug, Json, Quiet, setup
+from grit_cli.errors import GritError
 
 
 def register(app: typer.Typer) -> None:
-    @app.command("bench", context_settings={"allow_extra_args": True, "ignore_unknown_options": True})
-    def _cmd(ctx: typer.Context) -> None:
-        """Not available yet: arrives with issue 5 (environment benchmarks)."""
-        raise NotYetAvailable("bench", "it arrives with issue 5 (environment benchmarks)")
+    bench = typer.Typer(help="Throughput measurements; figures go in BENCHMARKS.md.", no_args_is_help=True)
+    app.add_typer(bench, name="bench")
+
+    @bench.command("env")
+    def env(
+        objects: Annotated[str, typer.Option(help="Object set: a name under objects/ or a folder.")] = "ycb",
+        backend: Annotated[str, typer.Option(help="warp (MuJoCo Warp) or cpu (mujoco.batch).")] = "warp",
+        device: Annotated[str, typer.Option(help="warp device: cuda:0, cpu.")] = "cuda:0",
+        num_envs: Annotated[str, typer.Option(help="Comma-separated world counts.")] = "1024,4096,16384",
+        steps: Annotated[int, typer.Option(help="Timed steps per world count.")] = 50,
+        out: Annotated[Path | None, typer.Option(help="Also write the rows as JSON here.")] = None,
+        quiet: Quiet = False,
+        json_output: Json = False,
+        debug: Debug = False,
+    ) -> None:
+        """Environment steps/s beside the bare physics step of the same model, per world count."""
+        from grit_cli.artifacts import write_json_atomic
+        from grit_cli.bench.env import EnvBenchOptions, run_env_bench, table
+
+        setup(quiet, json_output, debug)
+        if backend not in ("warp", "cpu"):
+            raise GritError(f"unknown backend '{backend}': use warp or cpu")
+        try:
+            counts = tuple(int(x) for x in num_envs.split(",") if x.strip())
+        except ValueError:
+            raise GritError(f"--num-envs must be comma-separated integers, not '{num_envs}'") from None
+        rows = run_env_bench(EnvBenchOptions(objects=objects, backend=backend, device=device, num_envs=counts,
+                                             steps=steps))  # fmt: skip
+        if out:
+            write_json_atomic(out, rows)
+        console.result({"rows": rows}, table(rows))

@@ -1,0 +1,1 @@
+"""Throughput measurements (`grit bench`): kept apart from the tests, reported in BENCHMARKS.md."""

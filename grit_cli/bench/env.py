@@ -1,0 +1,106 @@
+"""`grit bench env`: environment steps per second beside the bare physics of the same model.
+
+For each world count: the full environment step (actions -> physics substeps -> state, features,
+rewards, resets, observations) and, in the same process on the same model, the bare backend step
+(the `nsubsteps` MuJoCo Warp steps, CUDA-graph captured). Compile and capture happen in a warm-up
+that is never timed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import torch
+
+from grit_cli import console
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvBenchOptions:
+    objects: str = "ycb"
+    """Object set (a name under objects/ or a folder)."""
+    hand: str = "shadow_hand"
+    backend: str = "warp"
+    """warp (MuJoCo Warp) or cpu (mujoco.batch)."""
+    device: str = "cuda:0"
+    num_envs: tuple[int, ...] = (1024, 4096, 16384)
+    steps: int = 50
+    """Timed environment steps per world count."""
+    warmup: int = 5
+
+
+def _sync(device: torch.device) -> None:
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+
+
+def bench_one(env, steps: int, warmup: int) -> dict[str, float]:
+    """Time `steps` full env steps and `steps` bare backend steps of the same env."""
+    W, sub = env.num_envs, env.sim.nsubsteps
+    a = torch.zeros(W, env.num_actions, device=env.device)
+    for _ in range(warmup):
+        env.step(a.uniform_(-1, 1))
+        env.sim.step()
+    _sync(env.device)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        env.step(a.uniform_(-1, 1))
+    _sync(env.device)
+    t_env = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        env.sim.step()
+    _sync(env.device)
+    t_bare = time.perf_counter() - t0
+    return {
+        "num_envs": W,
+        "nsubsteps": sub,
+        "env_steps_per_s": W * steps / t_env,
+        "env_physics_steps_per_s": W * steps * sub / t_env,
+        "bare_physics_steps_per_s": W * steps * sub / t_bare,
+        "ratio": t_bare / t_env,
+        "failed_worlds": int(env.n_failed),
+    }
+
+
+def run_env_bench(opts: EnvBenchOptions) -> list[dict[str, float]]:
+    from grit_cli.assets.objectset import load_object_set
+    from grit_cli.hands import load_hand
+    from grit_cli.task.env import GraspEnv
+    from grit_cli.taxonomy.templates import load_templates
+
+    hand = load_hand(opts.hand)
+    templates = load_templates(hand, "all")
+    objects = list(load_object_set(opts.objects))
+    rows = []
+    for n in opts.num_envs:
+        console.log(f"bench env: {opts.backend} on {opts.device}, {n} worlds, {len(objects)} objects")
+        t0 = time.perf_counter()
+        env = GraspEnv(hand, templates, objects, num_envs=n, backend=opts.backend, device=opts.device)
+        build = time.perf_counter() - t0
+        row = bench_one(env, opts.steps, opts.warmup)
+        row.update(backend=opts.backend, device=opts.device, build_s=build)
+        rows.append(row)
+        console.log(
+            f"  env {row['env_steps_per_s']:,.0f} steps/s "
+            f"({row['env_physics_steps_per_s']:,.0f} physics steps/s), "
+            f"bare physics {row['bare_physics_steps_per_s']:,.0f} steps/s, ratio {row['ratio']:.2f}"
+        )
+        del env
+        if torch.cuda.is_available():
+            torch.cuda.empty_cache()
+    return rows
+
+
+def table(rows: list[dict[str, float]]) -> str:
+    head = (
+        "| backend | device | worlds | env steps/s | env physics steps/s | bare physics steps/s | env/bare |"
+    )
+    lines = [head, "|---|---|---:|---:|---:|---:|---:|"]
+    for r in rows:
+        lines.append(
+            f"| {r['backend']} | {r['device']} | {r['num_envs']} | {r['env_steps_per_s']:,.0f} | "
+            f"{r['env_physics_steps_per_s']:,.0f} | {r['bare_physics_steps_per_s']:,.0f} | {r['ratio']:.2f} |"
+        )
+    return "\n".join(lines)
