@@ -146,6 +146,7 @@ def geometry_fit(t: FeixType, g: ObjectGeometry, tags: dict[str, float]) -> tupl
 
 # ---------------------------------------------------------------------------- task text
 
+# Word stems (matched at a word start) that ask for force or for care.
 _POWER = (
     "squeez",
     "crush",
@@ -176,9 +177,6 @@ _PRECISION = (
     "fingertip",
     "precis",
     "fragile",
-    "soft",
-    "small",
-    "tiny",
     "place",
     "hand over",
     "hand it",
@@ -187,7 +185,9 @@ _PRECISION = (
     "pick out",
     "rotate",
 )
-_TOOL_USE = ("use ", "using", "hammer", "screw", "drill", "cut", "stir", "scoop", "spread", "brush", "saw")
+_TOOL_USE = re.compile(
+    r"\buse (it|them|this|that|the \w+) (to|for)\b|\b(hammer|screw|drill|cut|stir|scoop|spread|brush|saw)\w*"
+)
 _NEGATION = re.compile(r"\b(not|without|don't|do not|never|no|avoid|avoiding)\b(\W+\w+){0,2}\W*$")
 _TOOL_TYPES = {2: 0.6, 4: 0.6, 5: 0.5, 17: 0.8}
 
@@ -198,38 +198,42 @@ def task_fit(task: str, types: Sequence[FeixType]) -> tuple[dict[int, float], li
     cls = {"power": 0.0, "intermediate": 0.0, "precision": 0.0}
     cues: list[str] = []
 
-    def hits(words):
-        for w in words:
-            for m in re.finditer(re.escape(w), text):
-                yield w, bool(_NEGATION.search(text[: m.start()]))
+    def hits(stems):
+        for stem in stems:
+            for m in re.finditer(rf"\b{re.escape(stem)}\w*", text):
+                yield m.group(0), bool(_NEGATION.search(text[: m.start()]))
 
     for w, neg in hits(_POWER):
         if neg:  # "without squeezing" asks for care, not force
             cls["precision"] += 1
-            cues.append(f"not '{w}…' -> precision")
+            cues.append(f"not '{w}' -> precision")
         else:
             cls["power"] += 1
             cls["precision"] -= 0.5
-            cues.append(f"'{w}…' -> power")
+            cues.append(f"'{w}' -> power")
     for w, neg in hits(_PRECISION):
         if not neg:
             cls["precision"] += 1
             cls["power"] -= 0.5
-            cues.append(f"'{w.strip()}…' -> precision")
+            cues.append(f"'{w}' -> precision")
     out = {t.id: float(np.clip(cls[t.grasp_class], -1, 1)) for t in types}
     if cls["precision"] > 0:  # intermediate (side-opposition) grasps share some of precision's care
         for t in types:
             if t.grasp_class == "intermediate":
                 out[t.id] = max(out[t.id], 0.3)
-    if any(w in text for w in _TOOL_USE):
+    if _TOOL_USE.search(text):
         cues.append("tool use -> handle grasps")
         for t in types:
             if t.id in _TOOL_TYPES:
                 out[t.id] = min(1.0, out[t.id] + _TOOL_TYPES[t.id])
-    for t in types:  # the task names a type explicitly ("with a tripod grasp")
-        name = t.name.lower()
-        if re.search(rf"\b{re.escape(name)}\b", text) or re.search(rf"\b{re.escape(t.slug)}\b", text):
-            out[t.id] = 1.0 + 1.0  # beyond any cue: the user asked for it
+    named = [
+        t
+        for t in types  # the task names a type explicitly ("with a tripod grasp")
+        if re.search(rf"\b({re.escape(t.name.lower())}|{re.escape(t.slug)})\b", text)
+    ]
+    for t in named:
+        if not any(u is not t and t.name in u.name for u in named):  # "lateral tripod" is not "lateral"
+            out[t.id] = 2.0  # beyond any cue: the user asked for it
             cues.append(f"names '{t.name}'")
     return out, cues
 
