@@ -128,10 +128,14 @@ def describe(c: Candidate, camera_to_world: np.ndarray | None = None) -> str:
     else:
         where = f"from {c.elevation_deg:.0f}° above the table"
         if camera_to_world is not None:
-            d = -c.approach  # object -> wrist, world
-            dc = camera_to_world[:3, :3].T @ d  # in camera axes: +x right, +y down, +z away
-            side = "right" if dc[0] > 0.3 else "left" if dc[0] < -0.3 else ""
-            depth = "far side" if dc[2] > 0.3 else "near side (toward the camera)" if dc[2] < -0.3 else ""
+            # Where the wrist sits around the object, seen from the camera, in the table plane.
+            d = -c.approach[:2]
+            fwd, right = camera_to_world[:2, 2], camera_to_world[:2, 0]
+            fwd = fwd / max(np.linalg.norm(fwd), 1e-9)
+            right = right / max(np.linalg.norm(right), 1e-9)
+            s, f = float(d @ right), float(d @ fwd)
+            side = "right" if s > 0.3 else "left" if s < -0.3 else ""
+            depth = "far side" if f > 0.3 else "near side (toward the camera)" if f < -0.3 else ""
             parts = [p for p in (depth, side) if p]
             if parts:
                 where += ", on the object's " + ", ".join(parts)

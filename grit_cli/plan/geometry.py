@@ -90,14 +90,53 @@ class ObjectGeometry:
         }
 
     def describe(self) -> str:
-        """The features in one line of words, for prompts and rationales."""
+        """Size and shape in words, for prompts."""
         e = " x ".join(f"{x * 100:.1f}" for x in self.extents)
+        tags = shape_tags(self)
+        words = [
+            k
+            for k in ("round", "cylinder", "elongated", "flat", "disk", "thin", "boxy", "small", "tiny")
+            if tags[k] >= 0.5
+        ]
+        if tags["large"] >= 0.5:
+            words.append("wider than a hand closes")
+        if self.concavity >= 0.03:
+            words.append("irregular, with handles or hollows")
         return (
             f"{e} cm (long x mid x short), {self.height * 100:.1f} cm tall, "
-            f"elongation {self.elongation:.1f}, flatness {self.flatness:.2f}, "
-            f"roundness {self.roundness:.2f}, flat-face fraction {self.planarity:.2f}"
-            + (" (seen from one side)" if self.partial else "")
+            f"{self.wrap_width * 100:.1f} cm across its narrower horizontal side"
+            + (f"; {', '.join(words)}" if words else "")
+            + ("; measured from one side only" if self.partial else "")
         )
+
+
+def _clip(x: float) -> float:
+    return float(min(max(x, 0.0), 1.0))
+
+
+def shape_tags(g: ObjectGeometry) -> dict[str, float]:
+    """Soft shape attributes in 0..1 from the measured features."""
+    long, mid, short = g.extents
+    compact = _clip((1.6 - g.elongation) / 0.5) * _clip((g.flatness - 0.5) / 0.3)
+    return {
+        # curved all over, compact, without flat faces or hollows (fruit, balls)
+        "round": _clip((g.roundness - 0.7) / 0.4)
+        * compact
+        * _clip((0.5 - g.planarity) / 0.2)
+        * _clip(1 - g.concavity / 0.03),
+        # curved, longer than wide, with a round cross-section (cans, bottles, handles)
+        "cylinder": _clip((g.roundness - 0.6) / 0.3)
+        * _clip((g.elongation - 1.2) / 0.4)
+        * _clip((g.flatness - 0.6) / 0.3),
+        "elongated": _clip((g.elongation - 1.8) / 1.2),
+        "flat": _clip((0.45 - g.flatness) / 0.25),
+        "disk": _clip((0.6 - g.flatness) / 0.3) * _clip((1.3 - g.elongation) / 0.3),
+        "thin": _clip((0.03 - short) / 0.015),
+        "boxy": _clip((g.planarity - 0.5) / 0.3),
+        "small": _clip((0.06 - long) / 0.03),
+        "tiny": _clip((0.04 - long) / 0.02),
+        "large": _clip((short - 0.10) / 0.04),  # wider than the hand closes
+    }
 
 
 def _normals(points: np.ndarray, tree: cKDTree, k: int) -> np.ndarray:

@@ -42,7 +42,7 @@ DESCRIPTIONS = {
     30: "flat object lying on the open palm, fingers supporting it",
     31: "thumb and index form a ring around a thin cylinder",
     32: "slender object lying along the palm side of the fingers, held by the thumb",
-    33: "inferior pincer: thumb and index pads pinch from below; small objects",
+    33: "thumb and index pads pinch a small object from below and above",
 }
 
 SYSTEM = (

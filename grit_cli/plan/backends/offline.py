@@ -18,7 +18,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from grit_cli.plan.candidates import Candidate
-from grit_cli.plan.geometry import ObjectGeometry
+from grit_cli.plan.geometry import ObjectGeometry, shape_tags
 from grit_cli.plan.schema import Answer
 from grit_cli.plan.success_table import SuccessTable
 from grit_cli.taxonomy.feix import FeixType
@@ -49,35 +49,6 @@ def infer_category(g: ObjectGeometry) -> tuple[str, str]:
 
 
 # ---------------------------------------------------------------------------- geometry fit
-
-
-def _clip(x: float) -> float:
-    return float(min(max(x, 0.0), 1.0))
-
-
-def shape_tags(g: ObjectGeometry) -> dict[str, float]:
-    """Soft shape attributes in 0..1 from the measured features."""
-    long, mid, short = g.extents
-    compact = _clip((1.6 - g.elongation) / 0.5) * _clip((g.flatness - 0.5) / 0.3)
-    return {
-        # curved all over, compact, without flat faces or hollows (fruit, balls)
-        "round": _clip((g.roundness - 0.7) / 0.4)
-        * compact
-        * _clip((0.5 - g.planarity) / 0.2)
-        * _clip(1 - g.concavity / 0.03),
-        # curved, longer than wide, with a round cross-section (cans, bottles, handles)
-        "cylinder": _clip((g.roundness - 0.6) / 0.3)
-        * _clip((g.elongation - 1.2) / 0.4)
-        * _clip((g.flatness - 0.6) / 0.3),
-        "elongated": _clip((g.elongation - 1.8) / 1.2),
-        "flat": _clip((0.45 - g.flatness) / 0.25),
-        "disk": _clip((0.6 - g.flatness) / 0.3) * _clip((1.3 - g.elongation) / 0.3),
-        "thin": _clip((0.03 - short) / 0.015),
-        "boxy": _clip((g.planarity - 0.5) / 0.3),
-        "small": _clip((0.06 - long) / 0.03),
-        "tiny": _clip((0.04 - long) / 0.02),
-        "large": _clip((short - 0.10) / 0.04),  # wider than the hand closes
-    }
 
 
 # Per type: the width it suits (cm; for palm-opposition types the object's wrap width, else the
