@@ -316,9 +316,9 @@ def segment_depth(
     if count == 0:
         raise GritError("found no object in the depth image (nothing stands above the table): check --depth")
     sizes = ndimage.sum(above, labels, index=np.arange(1, count + 1))
-    keep = [i + 1 for i, s in enumerate(sizes) if s >= max(30, 5e-4 * h * w)]
+    keep = [i + 1 for i, s in enumerate(sizes) if s >= max(20, 2e-4 * h * w)]
     if not keep:
-        raise GritError("the objects in the depth image are all smaller than 30 pixels: pass a closer view")
+        raise GritError("the objects in the depth image are all smaller than 20 pixels: pass a closer view")
     label = _pick_component(labels, keep, seed_px, table is None and pixel is None)
     mask = labels == label
     pts_c = P[mask]
