@@ -65,6 +65,20 @@ PLAN_REQUIRED_KEYS = (
     "rationale", "raw", "task", "image", "created",
 )
 # --- end of grasp plans
+
+# --- object sets (grit assets -> env, eval); reader: grit_cli.assets.objectset.load_object_set.
+# objects/<set>/ holds objects.h5, meshes/<name>/{visual.obj,hulls.obj,model.xml}, manifest.json
+# (extra.objects: per-object summary rows with quality; extra.failures: name + reason) and a
+# git-ignored cache/. objects.h5 root attrs: grit contract, set_name, names (JSON list, set
+# order), surface_points, grid_resolution, grid_margin, frame, units. Group objects/<name>:
+# attrs category, label, split, source, source_hash, mass (kg), rest_height (m), quality (JSON);
+# inertia (3,) principal moments, inertia_quat (4,) wxyz, friction (3,), extents (3,),
+# source_transform (4,4) source mesh -> object frame; hulls/{vertices (V,3), faces (F,3) local
+# to each hull, vertex_count (H,), face_count (H,)}; surface/{points, normals} (N,3);
+# mesh/{vertices, faces} (the watertight surface); grid/{distance (R,R,R), closest (R,R,R,3)},
+# grid attrs origin (3,), spacing. Object frame: origin at the COM, canonical rest = identity.
+ASSETS_H5 = "objects.h5"
+# --- end of object sets
 KINDS = {k.stage: k for k in (ASSETS, TEMPLATES, TEACHER, STUDENT, EVAL, PLAN)}
 
 # HDF5 files carry the same contract in their root attributes.
