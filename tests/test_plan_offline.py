@@ -268,7 +268,7 @@ def test_cli_plans_a_whole_object_set(ycb_dir, tmp_path):
     assert r.returncode == 0, r.stderr
     summary = json.loads(r.stdout)
     plans = load_plans(out / "plans.json")
-    assert len(plans) == 30 and set(plans) == set(summary["plans"]) and "apple" in plans
+    assert len(plans) == 30 and set(plans) == set(summary["plans"]) and "013_apple" in plans
     assert {p["backend"] for p in plans.values()} == {"offline"}
     sources = [p["category_source"] for p in plans.values()]
     assert sources.count("manifest") == 25 and sources.count("geometry") == 5  # "other" is inferred
@@ -289,7 +289,7 @@ def test_object_set_surface_points(tmp_path, ycb, no_keys, monkeypatch):
         h5_stamp(f, ASSETS)
         for name in ("apple", "spoon"):
             g = f.create_group(f"objects/{name}")
-            g["surface_points"] = load_mesh_points(SHARED_DATA / "ycb" / ycb[name][0]["file"])
+            g["surface/points"] = load_mesh_points(SHARED_DATA / "ycb" / ycb[name][0]["file"])
             g.attrs["category"] = ycb[name][0]["category"]
     monkeypatch.setenv("GRIT_HOME", str(tmp_path))
     plans = load_plans(run_plan(PlanOptions(objects="mini", out=tmp_path / "p")).out)

@@ -249,12 +249,15 @@ def test_timeout_is_retried_then_fails(backend, vlm, keys, scene_png, tmp_path):
 
 
 @pytest.mark.parametrize("backend", ["gemini", "openai"])
-def test_rejected_key_is_a_usage_error_without_retries(backend, vlm, keys, scene_png, tmp_path):
+@pytest.mark.parametrize("status, says", [(401, "API key was rejected"), (404, "check --model")])
+def test_rejected_key_or_model_is_a_usage_error_without_retries(
+    backend, status, says, vlm, keys, scene_png, tmp_path
+):
     _key_env(backend, keys)
-    vlm.script = [error(backend, 401, "API key not valid")]
+    vlm.script = [error(backend, status, "API key not valid" if status == 401 else "model not found")]
     with pytest.raises(GritError) as e:
         run_plan(_opts(backend, vlm, scene_png, tmp_path, attempts=3))
-    assert e.value.exit_code == 2 and "API key was rejected" in e.value.message
+    assert e.value.exit_code == 2 and says in e.value.message
     assert len(vlm.requests) == 1
 
 

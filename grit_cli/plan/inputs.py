@@ -87,7 +87,7 @@ def _manifest_categories(folder: Path) -> dict[str, str]:
 
 
 def mesh_dir_inputs(folder: Path) -> list[PlanInput]:
-    """One input per mesh file in a folder, named after the file (YCB ids stripped: 013_apple -> apple)."""
+    """One input per mesh file in a folder, named by its file stem (as `grit assets` names objects)."""
     folder = Path(folder)
     if not folder.is_dir():
         raise GritError(f"mesh folder {folder} does not exist: check --mesh-dir")
@@ -97,23 +97,22 @@ def mesh_dir_inputs(folder: Path) -> list[PlanInput]:
     cats = _manifest_categories(folder)
     out = []
     for p in meshes:
-        stem = p.stem
-        name = stem.split("_", 1)[1] if stem[:3].isdigit() and "_" in stem else stem
         cat = cats.get(p.name)
         ok = cat in CATEGORIES
         out.append(
             PlanInput(
-                name=name, mesh=p, category=cat if ok else None, category_source="manifest" if ok else None
+                name=p.stem, mesh=p, category=cat if ok else None, category_source="manifest" if ok else None
             )
         )
     if len({i.name for i in out}) != len(out):
-        out = [dataclasses.replace(i, name=i.mesh.stem) for i in out]
+        raise GritError(f"{folder} holds meshes of the same name with different suffixes: keep one of each")
     return out
 
 
 def object_set_inputs(set_dir: Path) -> list[PlanInput]:
-    """One input per object of a `grit assets` set: its meshes if the set keeps them, else the
-    surface points stored in objects.h5 (a group per object with a `surface_points` dataset)."""
+    """One input per object of a `grit assets` set: the surface points in its objects.h5
+    (objects/<name>/surface/points, in the object frame: origin at the centre of mass, resting
+    orientation = identity, z up), or its meshes/ folder when there is no objects.h5."""
     from grit_cli.artifacts import ASSETS, open_h5
 
     set_dir = Path(set_dir)
@@ -126,7 +125,7 @@ def object_set_inputs(set_dir: Path) -> list[PlanInput]:
         groups = f["objects"] if "objects" in f else f
         for name in sorted(groups):
             g = groups[name]
-            key = next((k for k in ("surface_points", "points", "surface/points") if k in g), None)
+            key = next((k for k in ("surface/points", "surface_points", "points") if k in g), None)
             if key is None:
                 continue
             cat = g.attrs.get("category")

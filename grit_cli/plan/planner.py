@@ -142,9 +142,11 @@ class PlanResult:
 
 
 class _Exhausted(Exception):
-    def __init__(self, reason: str, permanent: bool, failures: list[str]):
+    """No valid answer: `kind` is the BackendError kind of a permanent failure, else None."""
+
+    def __init__(self, reason: str, kind: str | None, failures: list[str]):
         super().__init__(reason)
-        self.reason, self.permanent, self.failures = reason, permanent, failures
+        self.reason, self.kind, self.failures = reason, kind, failures
 
 
 # ----------------------------------------------------------------------------- choices
@@ -222,7 +224,7 @@ def ask_with_retries(
         except BackendError as e:
             failures.append(redact(e.message))
             if not e.retryable:
-                raise _Exhausted(failures[-1], True, failures) from None
+                raise _Exhausted(failures[-1], e.kind, failures) from None
             retry_after = e.retry_after
         except AnswerInvalid as e:
             failures.append(redact(f"{e.kind.replace('_', ' ')}: {e.reason}"))
@@ -233,7 +235,7 @@ def ask_with_retries(
                 f"{vlm.name}: {failures[-1]}; retrying in {wait:.1f} s ({attempt + 1}/{opts.attempts})"
             )
             sleep(wait)
-    raise _Exhausted(failures[-1], False, failures)
+    raise _Exhausted(failures[-1], None, failures)
 
 
 # ----------------------------------------------------------------------------- one input
@@ -281,8 +283,8 @@ def plan_one(
             attempts = len(e.failures)
             what = f"{vlm.name} ({vlm.model}) gave no valid plan for {scene.input.name}"
             if opts.fallback != "offline":
-                if e.permanent and "API key" in e.reason:
-                    raise GritError(f"{what}: {e.reason}; check the key") from None
+                if e.kind in ("auth", "not_found"):  # fixable by the user: the key, --model or --base-url
+                    raise GritError(f"{what}: {e.reason}") from None
                 tries = f"after {attempts} attempt{'s' if attempts > 1 else ''}"
                 raise WorkFailed(
                     f"{what} {tries} (last: {e.reason}); retry later or pass --fallback offline"
