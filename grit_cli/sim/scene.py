@@ -37,9 +37,11 @@ class PhysicsConfig:
     integrator: str = "implicitfast"
     """implicitfast: stable with the position actuators' damping at this step size."""
     cone: str = "elliptic"
-    """Elliptic friction cones: no pyramid-facet slip in pinch grasps."""
-    impratio: float = 10.0
-    """Friction-to-normal impedance ratio; > 1 makes static friction stiffer (less creep in a hold)."""
+    """Elliptic friction cones: no pyramid-facet anisotropy in pinch grasps."""
+    impratio: float = 1.0
+    """Friction-to-normal impedance ratio. Measured with random actions on YCB objects (32 worlds x 260
+    steps, CPU backend): impratio 10 blew up 2.5 worlds per 1000 steps (light objects spun up between the
+    fingers and the table), impratio 1 none (pyramidal cones with impratio 1: none either)."""
     solver_iterations: int = 20
     ls_iterations: int = 10
     object_condim: int = 4
