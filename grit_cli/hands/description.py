@@ -17,7 +17,6 @@ n are expressed in it.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -206,7 +205,6 @@ def load_hand(name_or_path: str | Path = "shadow_hand") -> HandDescription:
     return _load(builtin)
 
 
-@functools.lru_cache(maxsize=16)
 def _load(path: Path) -> HandDescription:
     if not path.exists():
         raise GritError(f"hand description {path} does not exist: check the path")

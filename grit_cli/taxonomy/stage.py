@@ -250,13 +250,16 @@ def check(hand: HandDescription, folder: Path, defs) -> dict[str, Any]:
         stale = artifacts.verify_outputs(folder, m)
         if stale:
             issues.append(f"{folder / stale[0]} changed since the manifest was written")
+        if m.config != _config(hand, defs) or m.inputs != _inputs(hand):
+            issues.append(f"{folder / artifacts.MANIFEST_NAME} is from other definitions or hand model")
     except GritError as e:
         issues.append(e.message)
     result = {"checked": len(loaded), "problems": issues, "ok": not issues}
     if issues:
-        for i in issues:
+        for i in issues[1:]:  # the first one is the error's sentence
             console.warn(i)
-        console.result(result, "\n".join(issues))
+        if console.mode.json:
+            console.result(result)
         more = f" (and {len(issues) - 1} more)" if len(issues) > 1 else ""
         raise WorkFailed(f"{folder} fails the template check: {issues[0]}{more}; run grit templates")
     console.log(f"{len(loaded)} templates in {folder} match the package and pass every rule")
