@@ -149,25 +149,38 @@ def _track(hand, spec, seconds=2.0, speed=1.0, settle=0.0, setup=None, ctrl=None
     return max(err_p) * 1e3, np.degrees(max(err_r)), m, d
 
 
-def test_wrist_tracks_a_moving_target_under_its_own_weight(hand):
+# Menagerie's own timestep, and the environment's (grit_cli/sim/scene.py): 5 ms, implicitfast.
+TIMESTEPS = pytest.mark.parametrize("timestep", [0.002, 0.005])
+
+
+def _spec(hand, timestep):
     spec = hand.build_spec()
+    spec.option.timestep = timestep
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    return spec
+
+
+@TIMESTEPS
+def test_wrist_tracks_a_moving_target_under_its_own_weight(hand, timestep):
+    spec = _spec(hand, timestep)
     pos_mm, rot_deg, m, d = _track(hand, spec)
     assert m.opt.gravity[2] < -9  # the weld carries the hand's weight: no gravity compensation
     assert pos_mm < 3.0 and rot_deg < 2.0
     # holding still, the sag under the hand's weight is far below a millimetre
     site, mocap = m.site(WRIST_SITE).id, m.body_mocapid[m.body(WRIST_TARGET).id]
-    for _ in range(250):
+    for _ in range(int(0.5 / timestep)):
         mujoco.mj_step(m, d)
     assert np.linalg.norm(d.site_xpos[site] - d.mocap_pos[mocap]) < 2e-4
 
 
-def test_wrist_tracks_a_moving_target_holding_an_object(hand):
+@TIMESTEPS
+def test_wrist_tracks_a_moving_target_holding_an_object(hand, timestep):
     """A free 0.4 kg cylinder held only by contacts in a squeezing medium wrap loads the wrist."""
     from grit_cli.taxonomy.shadow_hand import DEFINITIONS
     from grit_cli.taxonomy.templates import build
 
     wrap = build(hand, next(d for d in DEFINITIONS if d.feix_id == 3))  # imagined 52 mm cylinder
-    spec = hand.build_spec()
+    spec = _spec(hand, timestep)
     body = spec.worldbody.add_body(name="object", pos=[0, -0.038, 0.365])  # in the wrap, wrist at z=0.3
     body.add_freejoint(name="object")
     quat = np.zeros(4)

@@ -225,3 +225,27 @@ def test_contact_sheet_renders_engaged_links_and_names(hand, templates, tmp_path
     assert img.shape == (180 + 44, 3 * 160, 3)
     orange = np.all(np.abs(img - np.array(ENGAGED_RGBA[:3]) * 255) < 60, axis=-1)
     assert orange[:180].sum() > 500  # the engaged links are drawn, and drawn highlighted
+
+
+def test_a_users_hand_gets_its_templates_through_add(hand, tmp_path):
+    """A hand the package has no definitions for: an empty folder first, then the user's grasps."""
+    mjcf = hand.source_files()[0]
+    text = hand.path.read_text().replace('name = "shadow_hand"', 'name = "my_hand"')
+    desc = tmp_path / "my_hand.toml"
+    desc.write_text(text.replace('menagerie = "shadow_hand"\nentry = "right_hand"', f'mjcf = "{mjcf}"'))
+    grasps = tmp_path / "grasps.toml"
+    pinch = tpl.load_templates(hand, ["palmar_pinch"], folder=COMMITTED)[0].q_ref.tolist()
+    grasps.write_text(
+        '[[template]]\nname = "Two Finger Pinch"\nbased_on = 9\nengaged = ["thdistal", "ffdistal"]\n'
+        "q_ref = " + json.dumps(pinch)
+        + '\n[[template]]\nname = "Flat Hand"\nclass = "power"\nopposition = "palm"\nthumb = "adducted"\n'
+        'vf2 = [2, 3, 4, 5]\nengaged = ["palm", "ffdistal", "mfdistal"]\n[template.q_ref]\n'
+    )  # fmt: skip
+    out = tmp_path / "taxonomies"
+    r = run_grit("templates", "--hand", str(desc), "--out", str(out), "--add", str(grasps), "--json", "-q")
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout)
+    assert summary["written"] == 0 and summary["added"] == ["two_finger_pinch, flat_hand"]
+    ts = tpl.load_templates(str(desc), folder=out / "my_hand")
+    assert [t.slug for t in ts] == ["two_finger_pinch", "flat_hand"] and all(t.hand == "my_hand" for t in ts)
+    assert run_grit("templates", "--hand", str(desc), "--out", str(out), "--check", "-q").returncode == 0

@@ -103,14 +103,10 @@ def build_all(hand: HandDescription, defs) -> list[tpl.Template]:
     """Templates from the package's definitions, each validated (a failure is a package bug)."""
     import mujoco
 
-    if not defs:
-        raise GritError(
-            f"grit has no built-in templates for hand {hand.name}: add grasps with grit templates --add FILE"
-        )
     model = hand.model()
     data = mujoco.MjData(model)
     out = []
-    with console.progress(f"templates for {hand.name}", len(defs)) as advance:
+    with console.progress(f"templates for {hand.name}", len(defs) or None) as advance:
         for d in defs:
             t = tpl.build(hand, d, f"definition of Feix type {d.feix_id} in grit_cli/taxonomy/{hand.name}.py")
             found = tpl.problems(t, hand, model, data)
@@ -132,6 +128,8 @@ def write(hand: HandDescription, folder: Path, defs, force: bool) -> dict[str, A
         console.log(f"{folder} is up to date (use --force to rewrite it)")
         return {"written": 0, "skipped": True, "templates": len(_slugs(folder))}
     ts = build_all(hand, defs)
+    if not ts:
+        console.log(f"grit has no built-in templates for {hand.name}: add your grasps with --add FILE")
     folder.mkdir(parents=True, exist_ok=True)
     builtin = {t.slug for t in ts}
     for t in ts:
@@ -140,7 +138,8 @@ def write(hand: HandDescription, folder: Path, defs, force: bool) -> dict[str, A
         if p.stem in feix.BY_SLUG and p.stem not in builtin and not _is_custom(p):
             p.unlink()
     _write_manifest(hand, folder, defs)
-    console.log(f"wrote {len(ts)} templates for {hand.display_name} to {folder}")
+    if ts:
+        console.log(f"wrote {len(ts)} templates for {hand.display_name} to {folder}")
     return {"written": len(ts), "skipped": False, "templates": len(_slugs(folder))}
 
 
@@ -175,7 +174,8 @@ def add(hand: HandDescription, folder: Path, path: Path) -> str:
         target = folder / f"{t.slug}.json"
         if target.exists() and not _is_custom(target):
             raise GritError(f"{target} is a package template; give the custom grasp in {path} another name")
-        existing = [x for x in tpl.load_templates(hand, folder=folder, check=False) if x.slug != t.slug]
+        others = [f for f in sorted(folder.glob("*.json")) if f.stem not in (t.slug, "manifest")]
+        existing = [tpl.read(f, hand) for f in others]
         dups = tpl.near_duplicates([*existing, t])
         if dups:
             a, b, dq = dups[0]
@@ -210,7 +210,7 @@ def check(hand: HandDescription, folder: Path, defs) -> dict[str, Any]:
     """Compare the folder with what the package would write and apply every rule to every file."""
     import mujoco
 
-    if not folder.is_dir() or not _slugs(folder):
+    if not folder.is_dir() or (defs and not _slugs(folder)):
         raise WorkFailed(f"there are no templates in {folder}: run grit templates")
     issues: list[str] = []
     expected = {t.slug: t.to_json(hand) for t in build_all(hand, defs)} if defs else {}
