@@ -95,7 +95,7 @@ DEFINITIONS: tuple[GraspDefinition, ...] = (
       "the thumb pad on the index pad across an imagined 4 mm card; the other fingers relaxed and "
       "open"),
     # 10 Power Disk
-    G(10, q(THJ5=-0.13, THJ4=0.02, THJ3=0.07, THJ2=0.69, THJ1=0.71,
+    G(10, q(THJ5=-0.02, THJ4=0.6, THJ3=-0.2, THJ2=0.53, THJ1=0.81,
            FFJ4=-0.15, FFJ3=0.15, FFJ0=2.6, MFJ4=0.05, MFJ3=0.1, MFJ0=2.41,
            RFJ4=-0.28, RFJ3=0.08, RFJ0=2.36, LFJ4=-0.2, LFJ3=0.1, LFJ0=2.46),
       "palm th.md ff.md mf.md rf.md lf.md",
