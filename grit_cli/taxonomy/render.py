@@ -7,10 +7,16 @@ arrow from its contact point p. Needs an OpenGL context: MUJOCO_GL=egl (GPU or M
 from __future__ import annotations
 
 import os
+import sys
 from collections.abc import Sequence
 
-import mujoco
-import numpy as np
+# MuJoCo picks its GL backend when it is first imported; without a display, GLFW cannot work, so
+# default to EGL if this module comes first (grit templates --render imports it before MuJoCo).
+if "mujoco" not in sys.modules and not os.environ.get("DISPLAY"):
+    os.environ.setdefault("MUJOCO_GL", "egl")
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
 
 from grit_cli.errors import GritError, WorkFailed
 from grit_cli.hands import HandDescription
@@ -29,7 +35,6 @@ class HandRenderer:
     """Renders the floating hand at given q with engaged links and contact normals highlighted."""
 
     def __init__(self, hand: HandDescription, width: int = 480, height: int = 480):
-        os.environ.setdefault("MUJOCO_GL", "egl")
         self.hand = hand
         spec = hand.build_spec()
         spec.visual.global_.offwidth = max(width, 640)

@@ -43,6 +43,8 @@ class TemplatesOptions:
 
 def run_templates(opts: TemplatesOptions) -> dict[str, Any]:
     """Run the stage; returns the summary that `grit templates --json` prints."""
+    if opts.render is not None:
+        from grit_cli.taxonomy import render  # noqa: F401  (first, so that MuJoCo renders offscreen)
     hand = load_hand(opts.hand)
     folder = tpl.folder_for(hand, opts.out if opts.out is not None else paths.taxonomies_dir())
     artifacts.clean_stale_tmp(folder)
@@ -60,9 +62,7 @@ def run_templates(opts: TemplatesOptions) -> dict[str, Any]:
     if opts.render is not None:
         ts = tpl.load_templates(hand, folder=folder)
         with console.progress("drawing templates", len(ts)) as advance:
-            from grit_cli.taxonomy.render import contact_sheet
-
-            contact_sheet(hand, ts, opts.render, progress=advance)
+            render.contact_sheet(hand, ts, opts.render, progress=advance)
         summary["contact_sheet"] = str(opts.render)
         if not opts.check and _inside(opts.render, folder):
             _write_manifest(hand, folder, defs)
