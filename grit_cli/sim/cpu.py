@@ -48,10 +48,13 @@ class CpuBackend(Backend):
             arr[m] = v[m]
 
     def step(self) -> None:
+        before = np.array(self._fields["time"])
         try:
             self.batch.step(nstep=self.nsubsteps)
         except mujoco.batch.SimulationError as e:
             self._failed[np.asarray(e.ids)] = True
+        # C MuJoCo answers a NaN or huge state with a warning and mj_resetData, which sets time to 0
+        self._failed |= np.asarray(self._fields["time"]) < before + 0.5 * self.model.opt.timestep
 
     def forward(self) -> None:
         try:

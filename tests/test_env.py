@@ -1,0 +1,123 @@
+"""The grasping environment on the CPU backend: observations, a scripted grasp, success, NaN worlds."""
+
+import math
+
+import pytest
+import torch
+
+from grit_cli.assets.objectset import load_object_set
+from grit_cli.hands import load_hand
+from grit_cli.task.config import ObservationConfig, TaskConfig
+from grit_cli.task.env import GraspEnv
+from grit_cli.taxonomy.templates import load_templates
+
+
+@pytest.fixture(scope="module")
+def hand(menagerie_root):
+    return load_hand("shadow_hand")
+
+
+@pytest.fixture(scope="module")
+def objects(tiny_ycb_set):
+    return list(load_object_set(tiny_ycb_set))
+
+
+def make_env(hand, objects, names="all", num_envs=4, cfg=None, seed=0):
+    return GraspEnv(hand, load_templates(hand, names), objects, cfg=cfg, num_envs=num_envs, seed=seed)
+
+
+def force(env, **values):
+    env.forced = {
+        k: torch.as_tensor(v, dtype=torch.long if k == "tax" else torch.float32) for k, v in values.items()
+    }
+    env.reset(torch.ones(env.num_envs, dtype=torch.bool))
+    env.sim.kinematics()
+    env.state, env.features = env._observe()
+
+
+def test_observations_have_the_documented_blocks_and_are_finite(hand, objects):
+    env = make_env(hand, objects)
+    obs = env.get_observations()
+    D, L, B = hand.D, hand.L, env.cfg.obs.bps_points
+    # s_h (2D + 12 + 2L) + o_g (D + L + 4 + 3) + x_rel 3 + d_hand 3L + d_table L + BPS
+    expected = (2 * D + 12 + 2 * L) + (D + L + 7) + 3 + 3 * L + L + B
+    assert obs["policy"].shape == (4, expected)
+    assert obs["critic"].shape == (4, expected + 3)
+    assert env.num_actions == 7 + D
+    for _ in range(5):
+        obs, rew, done, extras = env.step(torch.rand(4, env.num_actions) * 2 - 1)
+        assert torch.isfinite(obs["policy"]).all() and torch.isfinite(rew).all()
+    assert {"/reward/r_h", "/reward/alpha_mimic", "/reward/r_pen", "/reward/total"} <= set(extras["log"])
+    no_bps = make_env(hand, objects, cfg=TaskConfig(obs=ObservationConfig(bps=False)))
+    assert no_bps.get_observations()["policy"].shape[1] == expected - B
+
+
+def test_scripted_tripod_from_above_touches_with_its_engaged_links(hand, objects):
+    """Bring the cube to the template's grasp centre, then close the fingers past q_ref."""
+    cube = [o for o in objects if o.name == "077_rubiks_cube"]
+    env = make_env(hand, cube, ["tripod"], num_envs=1)
+    force(env, tax=[0], azimuth=[0.0], elevation=[math.radians(85)], yaw=[0.0])
+    b = env.cmd.b[0] > 0
+    touched = torch.zeros(hand.L, dtype=torch.bool)
+    r_o = 0.0
+    for t in range(50):
+        s, ft = env.state, env.features
+        a = torch.zeros(1, env.num_actions)
+        if t < 25:  # object centre (wrist frame) to the centroid of the template's contact points
+            centre = s.to_wrist(ft.palm_pos + ft.x_rel - s.wrist_pos)
+            grasp_centre = (env.cmd.p_ref * env.cmd.b[..., None]).sum(1) / env.cmd.b.sum(1, keepdim=True)
+            a[:, :3] = ((centre - grasp_centre) / env.cfg.action.wrist_pos_scale).clamp(-1, 1)
+        else:
+            goal = env.cmd.q_ref + 0.4 * env.cmd.joint_active.float()
+            a[:, 7:] = ((goal - s.q) / env.cfg.action.joint_scale).clamp(-1, 1)
+        _, _, done, extras = env.step(a)
+        assert not done.any()
+        touched |= env.state.c[0] > 0
+        r_o = max(r_o, float(extras["log"]["/reward/r_o"]))
+    names = [hand.link_keys[i] for i in range(hand.L)]
+    engaged = {names[i] for i in range(hand.L) if b[i]}
+    assert engaged == {"thdistal", "ffdistal", "mfdistal"}
+    assert engaged <= {names[i] for i in range(hand.L) if touched[i]}, (
+        "every engaged pad should touch the cube"
+    )
+    assert r_o > 1.0
+
+
+def test_success_needs_the_object_5cm_up_for_3s(hand, objects):
+    """Lift the object kinematically: 3.5 s above 8 cm succeeds, 2 s does not, and a drop resets the timer."""
+    env = make_env(hand, objects[:1], ["power_sphere"], num_envs=2)
+    force(env, tax=[0, 0], azimuth=[0.0, math.pi], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
+    o = env.scene.index.object_qpos
+    rest = float(env.obj_rest[0])
+    windows = [(20, 20 + 70), (20, 20 + 40)]  # steps of 0.05 s
+    for t in range(env.max_episode_length):
+        qpos = env.sim.get("qpos").clone()
+        lift = torch.tensor([lo <= t < hi for lo, hi in windows])
+        qpos[lift, o : o + 3] = torch.tensor([0.0, -0.22, rest + 0.08])  # away from the hands (at +-x)
+        env.sim.set("qpos", qpos, lift)
+        env.sim.set("qvel", torch.zeros_like(env.sim.get("qvel")), lift)
+        _, _, done, _ = env.step(torch.zeros(2, env.num_actions))
+        if t == 20 + 50:
+            assert not env._success.any(), "2.5 s of holding is not yet a success"
+        if done.any():
+            break
+    assert t == env.max_episode_length - 1
+    assert env.last_episode["success"].tolist() == [1.0, 0.0]
+    assert env.last_episode["lift_height"][0] > 0.06  # 8 cm, less what gravity takes within a step
+
+
+def test_exploded_world_is_reset_and_counted(hand, objects):
+    env = make_env(hand, objects, num_envs=2)
+    for _ in range(3):
+        env.step(torch.zeros(2, env.num_actions))
+    qvel = env.sim.get("qvel").clone()
+    qvel[1] = float("nan")
+    env.sim.set("qvel", qvel, torch.tensor([False, True]))
+    obs, rew, done, extras = env.step(torch.zeros(2, env.num_actions))
+    assert done.tolist() == [0.0, 1.0]
+    assert env.last_episode["failed"][1] == 1.0 and int(env.n_failed) == 1
+    assert not extras["time_outs"][1]
+    assert torch.isfinite(obs["policy"]).all() and torch.isfinite(rew).all()
+    assert int(env.episode_length_buf[1]) == 0 and int(env.episode_length_buf[0]) == 4
+    obs, rew, done, _ = env.step(torch.zeros(2, env.num_actions))
+    assert torch.isfinite(env.sim.get("qvel")).all() and not done.any()
