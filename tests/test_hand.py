@@ -37,6 +37,19 @@ def test_unknown_hand_and_broken_description_are_one_sentence_errors(tmp_path):
         load_hand(bad)
 
 
+def test_hand_frame_convention(hand):
+    """+z out of the palm, +x towards the fingertips, +y = z x x: the pads say so at the open hand."""
+    m = hand.model()
+    d = mujoco.MjData(m)
+    hand.set_q(m, d, np.zeros(hand.D))
+    p, n = hand.pad_frames(m, d)
+    palm, thumb, index, little = (hand.link_index(k) for k in ("palm", "thdistal", "ffdistal", "lfdistal"))
+    np.testing.assert_allclose(n[palm], hand.palm_normal, atol=1e-6)
+    assert hand.palm_normal == (0, 0, 1) and hand.finger_axis == (1, 0, 0)
+    assert p[index][0] > p[palm][0] + 0.1  # the fingertips are 10+ cm along +x
+    assert p[thumb][1] < -0.05 < 0.02 < p[little][1]  # the thumb on -y, the little finger on +y
+
+
 def test_floating_spec_has_free_root_mocap_weld_and_sites(hand):
     spec = hand.build_spec()
     m = spec.compile()
@@ -181,10 +194,13 @@ def test_wrist_tracks_a_moving_target_holding_an_object(hand, timestep):
 
     wrap = build(hand, next(d for d in DEFINITIONS if d.feix_id == 3))  # imagined 52 mm cylinder
     spec = _spec(hand, timestep)
-    body = spec.worldbody.add_body(name="object", pos=[0, -0.038, 0.365])  # in the wrap, wrist at z=0.3
+    # the imagined cylinder of the wrap: 38 mm out of the palm, 65 mm towards the fingers, lying across
+    # the hand (along hand y); the wrist starts at z = 0.3 with the hand frame aligned to the world
+    in_wrap = np.array([0.065, 0.0, 0.038])
+    body = spec.worldbody.add_body(name="object", pos=in_wrap + [0, 0, 0.3])
     body.add_freejoint(name="object")
     quat = np.zeros(4)
-    mujoco.mju_axisAngle2Quat(quat, [0, 1, 0], np.pi / 2)
+    mujoco.mju_axisAngle2Quat(quat, [1, 0, 0], -np.pi / 2)
     body.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.025, 0.06, 0], quat=quat, mass=0.4)
     flexors = [f"{f}J{j}" for f in ("FF", "MF", "RF", "LF") for j in (3, 0)] + ["THJ1"]
     flex = np.isin(hand.actuator_keys, flexors)
@@ -196,7 +212,7 @@ def test_wrist_tracks_a_moving_target_holding_an_object(hand, timestep):
     # the object was in the hand all along: after the ride it still sits where the wrap holds it
     site, obj = m.site(WRIST_SITE).id, m.body("object").id
     in_hand = d.site_xmat[site].reshape(3, 3).T @ (d.xpos[obj] - d.site_xpos[site])
-    assert np.linalg.norm(in_hand - [0, -0.038, 0.065]) < 0.01
+    assert np.linalg.norm(in_hand - in_wrap) < 0.01
     assert m.body_subtreemass[obj] == pytest.approx(0.4)
 
 

@@ -8,10 +8,12 @@ The description file (TOML) has the keys of grit_cli/hands/shadow_hand.toml: `na
 (`body`, `pos`, `quat`, `palm_normal`, `finger_axis`, `solref`, `solimp`), `[[actuator]]` (`key`,
 `name`) and `[[link]]` (`key`, `body`, `digit`, optional `bodies`, `pad_origin`, `pad_normal`).
 
-Hand frame: the site "wrist" of the built model (the `[wrist]` body frame offset by pos/quat). It is
-also the frame of the floating root body "hand_root" and of the mocap body "wrist_target", so the
-free joint's qpos and the mocap pose are both the wrist pose. Template contact points p and normals
-n are expressed in it.
+Hand frame: the site "wrist" of the built model (the `[wrist]` body frame offset by pos/quat), by
+convention +z out of the palm (the palm normal, the approach direction), +x from the wrist towards
+the fingertips, +y = z x x; `palm_normal` and `finger_axis` state it in the description. It is also
+the frame of the floating root body "hand_root" and of the mocap body "wrist_target", so the free
+joint's qpos and the mocap pose are both the wrist pose. Template contact points p and normals n
+are expressed in it.
 """
 
 from __future__ import annotations

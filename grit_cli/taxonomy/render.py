@@ -26,8 +26,9 @@ RESTING_RGBA = (0.62, 0.64, 0.67, 1.0)
 ARROW_RGBA = (0.10, 0.35, 0.85, 1.0)
 BACKGROUND = (255, 255, 255)
 ARROW_LENGTH = 0.03  # m
-# The fixed viewpoint (hand frame = world here): from the thumb side, a little in front of the palm and
-# from slightly below, where wraps, pinches and the thumb's opposition all show their shape.
+# The fixed viewpoint, in the wrist body's frame (the Shadow palm: +z fingers, -y out of the palm, +x
+# thumb): from the thumb side, a little in front of the palm and slightly below, where wraps, pinches
+# and the thumb's opposition all show their shape.
 VIEW = {"azimuth": 165.0, "elevation": 5.0, "distance": 0.31, "lookat": (0.012, -0.035, 0.085)}
 
 
@@ -68,6 +69,8 @@ class HandRenderer:
     def render(self, q: np.ndarray, b: Sequence[bool], view: dict | None = None) -> np.ndarray:
         """An (H, W, 3) uint8 image of the hand at q; engaged links coloured, normals drawn."""
         m, d = self.model, self.data
+        # the wrist body (the palm) at the world origin, so that VIEW is in the palm's frame
+        self.hand.set_wrist_pose(m, d, self.hand.wrist_pos, self.hand.wrist_quat)
         self.hand.set_q(m, d, q)
         for g in self._visual:
             link = self._link_of_body.get(int(m.geom_bodyid[g]))
