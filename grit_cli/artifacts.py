@@ -46,6 +46,17 @@ STUDENT = ArtifactKind("student run", "distill", 1, ("config.json",))
 EVAL = ArtifactKind("evaluation", "eval", 1, ("trials.h5", "summary.json"))
 PLAN = ArtifactKind("grasp plan", "plan", 1, ())
 
+# --- grasp templates (grit templates -> env, eval, plan); reader: grit_cli.taxonomy.templates.
+# taxonomies/<hand>/ holds one <slug>.json per template (the 30 Feix types, and custom grasps),
+# manifest.json and contact_sheet.png. A template: "schema", "hand", "feix_id" (null: a custom
+# grasp of its own), "name", "slug", "custom", "class", "opposition", "thumb", "virtual_fingers"
+# {"vf1", "vf2"}, "finger_group" ("2-3" | "4-5", from b), "description", "frame", "actuators"
+# (the D actuator keys, the order of q_ref), "q_ref" (D, rad, actuator space = actuator_length),
+# "links" (the L link keys), "b" (L, 0 | 1), "p" and "n" (L x 3, in the hand frame, the site
+# "wrist": +z out of the palm, +x towards the fingertips; zeros where b = 0).
+TEMPLATE_JSON_SCHEMA = 1
+# --- end of grasp templates
+
 # --- grasp plans (grit plan -> grit eval --plan, robot stacks); reader: grit_cli.plan.load_plans.
 # A plan folder holds plan.json (one input) or plans.json ({"schema": 1, "plans": {name: plan}}),
 # <name>.annotated.png (the image with the candidate axes) and manifest.json. A plan: "schema",

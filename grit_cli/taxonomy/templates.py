@@ -3,8 +3,8 @@
 A template is made from a definition (q_ref by actuator key and the engaged links) by forward
 kinematics: p and n are the fingerpad sites of the engaged links at q_ref, in the hand frame (the
 "wrist" site, see grit_cli/hands/description.py), zeros where b = 0. One JSON file per template in
-taxonomies/<hand>/ (layout in grit_cli/artifacts.py, TEMPLATE_JSON_SCHEMA); readers validate what
-they load with the rules of `validate` and fail with one sentence naming the file and the fix.
+taxonomies/<hand>/ (layout in grit_cli/artifacts.py, TEMPLATE_JSON_SCHEMA); readers apply the rules
+of `problems` to what they load and fail with one sentence naming the file and the fix.
 """
 
 from __future__ import annotations
@@ -19,11 +19,12 @@ from typing import Any
 import numpy as np
 
 from grit_cli import paths
+from grit_cli.artifacts import TEMPLATE_JSON_SCHEMA
 from grit_cli.errors import GritError
 from grit_cli.hands import HandDescription, load_hand
 from grit_cli.taxonomy import feix
 
-SCHEMA = 1  # of one template file; bump when a reader of the old layout would misread the new one
+SCHEMA = TEMPLATE_JSON_SCHEMA
 FRAME = "hand frame: site 'wrist' of the floating hand (grit_cli/hands/description.py)"
 CLASSES = ("power", "intermediate", "precision")
 OPPOSITIONS = ("palm", "pad", "side")
