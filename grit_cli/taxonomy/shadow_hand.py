@@ -1,9 +1,11 @@
 """The Shadow Hand's 30 Feix grasp templates, authored type by type: q_ref and the engaged links.
 
 Each q_ref was posed against an imagined object of the size in its description (a cylinder,
-ball, disk, rod or slab placed in the hand frame), with the engaged fingerpads brought onto it and
-no link passing through it or through another link, then rendered and checked by eye against the
-Feix grasp of that name (`grit templates --render sheet.png`; taxonomies/shadow_hand/contact_sheet.png).
+ball, disk, rod or slab placed in the hand frame, or, for pinches, a gap between two pads): the
+joints that close on it were fitted by bounded least squares so that the engaged pads touch it and
+face it while no link passes through it or through another link, the rest set by hand (folded or
+relaxed fingers); each pose was then rendered from six sides and corrected by eye against the Feix
+grasp of that name (`grit templates --render sheet.png`; taxonomies/shadow_hand/contact_sheet.png).
 p and n are not here: `grit templates` computes them by forward kinematics at q_ref.
 
 q_ref is in actuator space (radians), the order and units of q: TH = thumb (J5 rotation, J4
