@@ -122,18 +122,20 @@ def build_all(hand: HandDescription, defs) -> list[tpl.Template]:
 
 
 def write(hand: HandDescription, folder: Path, defs, force: bool) -> dict[str, Any]:
-    """Write the built-in templates and the manifest unless they are up to date."""
+    """Write the built-in templates and the manifest unless the files already hold exactly that."""
     config, inputs = _config(hand, defs), _inputs(hand)
-    if not force and artifacts.up_to_date(folder, TEMPLATES, config, inputs):
+    ts = build_all(hand, defs)  # cheap, and the only way to know that the package's output is unchanged
+    texts = {t.slug: tpl.dumps(t.to_json(hand)) for t in ts}
+    same = all(_read(folder / f"{slug}.json") == text for slug, text in texts.items())
+    if not force and same and artifacts.up_to_date(folder, TEMPLATES, config, inputs):
         console.log(f"{folder} is up to date (use --force to rewrite it)")
         return {"written": 0, "skipped": True, "templates": len(_slugs(folder))}
-    ts = build_all(hand, defs)
     if not ts:
         console.log(f"grit has no built-in templates for {hand.name}: add your grasps with --add FILE")
     folder.mkdir(parents=True, exist_ok=True)
     builtin = {t.slug for t in ts}
-    for t in ts:
-        tpl.write(t, hand, folder / f"{t.slug}.json")
+    for slug, text in texts.items():
+        artifacts.write_text_atomic(folder / f"{slug}.json", text)
     for p in folder.glob("*.json"):  # a built-in type no longer defined (custom files stay)
         if p.stem in feix.BY_SLUG and p.stem not in builtin and not _is_custom(p):
             p.unlink()
@@ -141,6 +143,13 @@ def write(hand: HandDescription, folder: Path, defs, force: bool) -> dict[str, A
     if ts:
         console.log(f"wrote {len(ts)} templates for {hand.display_name} to {folder}")
     return {"written": len(ts), "skipped": False, "templates": len(_slugs(folder))}
+
+
+def _read(path: Path) -> str | None:
+    try:
+        return path.read_text()
+    except OSError:
+        return None
 
 
 def _is_custom(path: Path) -> bool:
@@ -256,8 +265,10 @@ def check(hand: HandDescription, folder: Path, defs) -> dict[str, Any]:
         issues.append(e.message)
     result = {"checked": len(loaded), "problems": issues, "ok": not issues}
     if issues:
-        for i in issues[1:]:  # the first one is the error's sentence
+        for i in issues[1:9]:  # the first one is the error's sentence
             console.warn(i)
+        if len(issues) > 9:
+            console.warn(f"... and {len(issues) - 9} more")
         if console.mode.json:
             console.result(result)
         more = f" (and {len(issues) - 1} more)" if len(issues) > 1 else ""

@@ -25,7 +25,7 @@ from grit_cli.hands import HandDescription, load_hand
 from grit_cli.taxonomy import feix
 
 SCHEMA = TEMPLATE_JSON_SCHEMA
-FRAME = "hand frame: site 'wrist' of the floating hand (grit_cli/hands/description.py)"
+FRAME = "site 'wrist' of the floating hand: +z out of the palm, +x towards the fingertips, y = z x x"
 CLASSES = ("power", "intermediate", "precision")
 OPPOSITIONS = ("palm", "pad", "side")
 THUMBS = ("abducted", "adducted")
