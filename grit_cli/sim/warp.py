@@ -57,6 +57,10 @@ class WarpBackend(Backend):
                 v = v.reshape(*arr.shape, -1)
                 v = v[..., 0] if v.shape[-1] == 1 else v
                 arr.assign(v.astype(np.int32 if k == "geom_dataid" else np.float32))
+            # solver iteration limits are convergence notes, not lost data: neither printed nor failures
+            notes = mjw.OverflowType.ITERATIONS | mjw.OverflowType.LS_ITERATIONS
+            self.m.opt.warn_overflow = int(mjw.OverflowType.ALL & ~notes)
+            self._buffer_overflow = int(mjw.OverflowType.ALL & ~notes)
             self.d = mjw.make_data(master, nworld=nworld, nconmax=nconmax, njmax=njmax)
         self.stream = (
             wp.stream_from_torch(torch.cuda.current_stream(self.device)) if self.wp_device.is_cuda else None
@@ -119,6 +123,6 @@ class WarpBackend(Backend):
 
     def failed(self) -> torch.Tensor:
         ov = self.wp.to_torch(self.d.overflow)
-        out = ov != 0
+        out = (ov & self._buffer_overflow) != 0
         ov.zero_()
         return out.to(self.device)

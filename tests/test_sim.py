@@ -1,0 +1,145 @@
+"""The scene and the backends: contact sensors against mj_contactForce, per-world objects, CPU vs Warp."""
+
+import mujoco
+import numpy as np
+import pytest
+import torch
+
+from grit_cli.assets.objectset import load_object_set
+from grit_cli.hands import load_hand
+from grit_cli.sim.backend import object_model
+from grit_cli.sim.cpu import CpuBackend
+from grit_cli.sim.scene import OBJECT_BODY, OBJECT_JOINT, build_scene
+from grit_cli.taxonomy.templates import load_templates
+
+
+@pytest.fixture(scope="module")
+def hand(menagerie_root):
+    return load_hand("shadow_hand")
+
+
+@pytest.fixture(scope="module")
+def objects(tiny_ycb_set):
+    return list(load_object_set(tiny_ycb_set))
+
+
+@pytest.fixture(scope="module")
+def scene(hand, objects):
+    return build_scene(hand, objects)
+
+
+def _grasping_data(hand, scene, obj: int):
+    """Object `obj` pressed into the closed fingers of a power sphere: many hand-object contacts."""
+    m = object_model(scene.master, scene.fields, obj)
+    d = mujoco.MjData(m)
+    t = load_templates(hand, ["power_sphere"])[0]
+    hand.set_q(m, d, t.q_ref)
+    hand.set_wrist_pose(m, d, [0.0, 0.0, 0.3], [1.0, 0.0, 0.0, 0.0])
+    centre = d.site_xpos[m.site(hand.pad_sites[hand.link_index("palm")]).id].copy()
+    pads = np.array([d.site_xpos[m.site(s).id] for s, e in zip(hand.pad_sites, t.b, strict=True) if e])
+    adr = m.jnt_qposadr[m.joint(OBJECT_JOINT).id]
+    d.qpos[adr : adr + 3] = 0.5 * (centre + pads.mean(0))
+    d.qpos[adr + 3 : adr + 7] = [1, 0, 0, 0]
+    mujoco.mj_forward(m, d)
+    return m, d
+
+
+def test_contact_sensors_match_mj_contactForce(hand, scene):
+    m, d = _grasping_data(hand, scene, 0)
+    obj = m.body(OBJECT_BODY).id
+    idx = scene.index
+    expect_n = np.zeros(hand.L)
+    expect_f = np.zeros((hand.L, 3))
+    body_link = {m.body(b).id: l for l, bodies in enumerate(hand.link_bodies) for b in bodies}
+    for i in range(d.ncon):
+        c = d.contact[i]
+        b1, b2 = m.geom_bodyid[c.geom1], m.geom_bodyid[c.geom2]
+        if obj not in (b1, b2) or (b1 if b2 == obj else b2) not in body_link:
+            continue
+        link = body_link[b1 if b2 == obj else b2]
+        f6 = np.zeros(6)
+        mujoco.mj_contactForce(m, d, i, f6)
+        f_world = c.frame.reshape(3, 3).T @ f6[:3]  # force on geom2, from geom1
+        expect_n[link] += 1
+        expect_f[link] += f_world if b2 == obj else -f_world  # the force the link exerts on the object
+    assert (expect_n > 0).sum() >= 3, "the setup should press several links into the object"
+    got_n = np.zeros(hand.L)
+    got_f = np.zeros((hand.L, 3))
+    for a, l in zip(idx.obj_sensor_adr, idx.obj_sensor_link, strict=True):
+        got_n[l] += d.sensordata[a]
+        got_f[l] += d.sensordata[a + 1 : a + 4]
+    np.testing.assert_array_equal(got_n, expect_n)
+    np.testing.assert_allclose(got_f, expect_f, rtol=1e-6, atol=1e-6)
+
+
+def test_each_world_shows_its_own_object_at_rest(hand, objects, scene):
+    """Two objects in alternating worlds: each keeps its own mass and rests at its own height for 2 s."""
+    b = CpuBackend(scene.master, scene.fields, nworld=4, nsubsteps=10)
+    qpos = b.get("qpos").clone()
+    h, o = scene.index.hand_qpos, scene.index.object_qpos
+    qpos[:, h : h + 3] = torch.tensor([0.0, 0.0, 0.6])  # the hand well above
+    for w in range(4):
+        qpos[w, o : o + 3] = torch.tensor([0.0, 0.0, objects[w % 2].rest_height + 0.01])
+        qpos[w, o + 3 : o + 7] = torch.tensor([1.0, 0, 0, 0])
+    b.set("qpos", qpos)
+    b.set("mocap_pos", qpos[:, None, h : h + 3])
+    b.forward()
+    for _ in range(40):  # 2 s
+        b.step()
+    z = b.get("qpos")[:, o + 2]
+    v = b.get("qvel")[:, scene.index.object_qvel : scene.index.object_qvel + 6]
+    for w in range(4):
+        assert z[w] == pytest.approx(objects[w % 2].rest_height, abs=3e-3)
+        assert v[w].abs().max() < 1e-2
+    masses = [b.models[i].body_mass[scene.master.body(OBJECT_BODY).id] for i in range(2)]
+    assert masses == pytest.approx([objects[0].mass, objects[1].mass])
+    assert not b.failed().any()
+
+
+@pytest.mark.slow
+def test_cpu_and_warp_backends_agree(hand, objects):
+    """The same short rollout, with the fingers closing on an object, on mujoco.batch and MuJoCo Warp (CPU)."""
+    pytest.importorskip("mujoco_warp")
+    import math
+
+    from grit_cli.task.env import GraspEnv
+
+    templates = load_templates(hand, ["tripod", "power_sphere"])
+    envs = [
+        GraspEnv(hand, templates, objects, num_envs=2, backend=b, device="cpu", seed=3)
+        for b in ("cpu", "warp")
+    ]
+    for env in envs:
+        env.forced = {"tax": torch.tensor([0, 1]), "azimuth": torch.tensor([0.3, 2.0]),
+                      "elevation": torch.tensor([math.radians(80), 0.6]), "yaw": torch.zeros(2)}  # fmt: skip
+        env.reset(torch.ones(2, dtype=torch.bool))
+        env.sim.kinematics()
+        env.state, env.features = env._observe()
+    gen = torch.Generator().manual_seed(0)
+    for _ in range(8):
+        a = torch.rand(2, envs[0].num_actions, generator=gen) * 2 - 1
+        a[:, :3] *= 0.2
+        outs = [env.step(a) for env in envs]
+    (o_c, r_c, _, _), (o_w, r_w, _, _) = outs
+    s_c, s_w = envs[0].state, envs[1].state
+    assert torch.allclose(s_c.wrist_pos, s_w.wrist_pos, atol=2e-3)
+    assert torch.allclose(s_c.q, s_w.q, atol=2e-2)
+    assert torch.allclose(s_c.obj_pos, s_w.obj_pos, atol=2e-3)
+    assert torch.allclose(r_c, r_w, atol=0.1 * r_c.abs().max() + 0.05)
+    assert torch.allclose(o_c["policy"], o_w["policy"], atol=0.15)
+
+
+@pytest.mark.slow
+def test_warp_contact_overflow_is_detected(hand, objects):
+    """A contact buffer too small for the scene flags the worlds instead of silently dropping contacts."""
+    pytest.importorskip("mujoco_warp")
+    from grit_cli.sim.warp import WarpBackend
+
+    scene = build_scene(hand, objects)
+    b = WarpBackend(scene.master, scene.fields, nworld=2, nsubsteps=2, device="cpu", nconmax=1, njmax=64)
+    qpos = b.get("qpos").clone()
+    o = scene.index.object_qpos
+    qpos[:, o + 2] = -0.02  # the objects sink into the table: several contacts each
+    b.set("qpos", qpos)
+    b.step()
+    assert b.failed().all()
