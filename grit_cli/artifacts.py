@@ -90,6 +90,33 @@ PLAN_REQUIRED_KEYS = (
 # grid attrs origin (3,), spacing. Object frame: origin at the COM, canonical rest = identity.
 ASSETS_H5 = "objects.h5"
 # --- end of object sets
+
+# --- teacher runs (grit train-teacher -> distill, eval); readers: grit_cli.rl.run_dir.open_run,
+# grit_cli.rl.policy.load_policy, grit_cli.rl.metrics.read_metrics. runs/<name>/ holds:
+# config.json (written before training starts, rewritten on each resume: "schema", "options"
+# (taxonomy, objects, split, hand, templates, num_envs, device, backend, seed, world_size),
+# "config" (TeacherConfig: ppo, network, run, task), "rsl_rl" (the OnPolicyRunner train_cfg),
+# "env" (templates: slugs in command order, objects: names, world -> object w % len, num_actions,
+# obs_dims {"policy", "critic"}), "inputs" (path -> hash), "invocations" (start_iteration,
+# iterations, command, created)); checkpoints/model_<it>.pt (rsl-rl 5.x checkpoint: actor/critic
+# state dicts with the observation normalizers, optimizer state, "iter" = index of the last
+# completed iteration, infos["grit"] = {iterations, env_steps, train_time_s, torch_rng}); tb/
+# (TensorBoard events, same names as metrics.h5); metrics.h5; manifest.json (rewritten at every
+# checkpoint; extra: status running|stopped|interrupted|finished, iterations, env_steps,
+# checkpoint, last metrics). metrics.h5: root attrs = grit contract, columns (JSON list), rows,
+# run; one 1-D dataset per column, one row per completed iteration 0..rows-1: iteration and
+# env_steps (int64, env steps summed over ranks) and float64 train/* (success_rate, precision,
+# mje, success_rate_2_3, lift_height, failed_rate, episode_return, episode_length, episodes: over
+# the episodes that ended in the iteration, nan when none did), reward/<term> (mean per step),
+# loss/* (value, surrogate, entropy, learning_rate), policy/action_std, perf/* (total_steps_per_s
+# = env steps / (collection + learning) wall time, collect_steps_per_s, env_steps_per_s = env
+# steps / time inside env.step, collect_time_s, learn_time_s, env_time_s), time_s (cumulative).
+TEACHER_CONFIG_SCHEMA = 1
+TEACHER_CONFIG = "config.json"
+TEACHER_METRICS = "metrics.h5"
+TEACHER_CHECKPOINTS = "checkpoints"
+TEACHER_TB = "tb"
+# --- end of teacher runs
 KINDS = {k.stage: k for k in (ASSETS, TEMPLATES, TEACHER, STUDENT, EVAL, PLAN)}
 
 # HDF5 files carry the same contract in their root attributes.

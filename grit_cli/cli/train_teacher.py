@@ -1,14 +1,130 @@
-"""`grit train-teacher`: not yet implemented; it arrives with issue 6 (teacher training)."""
+"""`grit train-teacher`: PPO (rsl-rl-lib) of one taxonomy-conditioned policy; torchrun for several GPUs."""
 
 from __future__ import annotations
 
+import re
+from pathlib import Path
+from typing import Annotated
+
 import typer
 
-from grit_cli.errors import NotYetAvailable
+from grit_cli import console
+from grit_cli.cli.common import ConfigFile, Debug, Force, Json, Quiet, Set, setup
+from grit_cli.config import field_help
+from grit_cli.errors import GritError
+from grit_cli.rl.config import TrainTeacherOptions
+
+_H = field_help(TrainTeacherOptions)
+REWARDS = ("grit", "naive-sum", "rdg", "graspxl")
+
+
+def parse_duration(text: str) -> float:
+    """'540', '90s', '9m', '1h30m' -> seconds."""
+    t = text.strip().lower()
+    if re.fullmatch(r"\d+(\.\d+)?", t):
+        return float(t)
+    m = re.fullmatch(r"(?:(\d+(?:\.\d+)?)h)?(?:(\d+(?:\.\d+)?)m)?(?:(\d+(?:\.\d+)?)s)?", t)
+    if not t or not m:
+        raise GritError(f"--time-limit '{text}' is not a duration: use seconds or e.g. 9m, 1h30m")
+    h, mi, s = (float(x) if x else 0.0 for x in m.groups())
+    return 3600 * h + 60 * mi + s
+
+
+def format_summary(s: dict) -> str:
+    if s.get("skipped"):
+        done = f"{s.get('iterations')} iterations, {s.get('status')}"
+        return f"{s['run']}: up to date ({done}); --force trains it again"
+    pct = lambda x: "-" if x is None else f"{100 * x:.1f}%"  # noqa: E731
+    rate = lambda x: "-" if x is None else f"{x:,.0f}"  # noqa: E731
+    return "\n".join([
+        f"run: {s['run']} ({s['status']})",
+        f"iterations: {s['start_iteration']} -> {s['iterations']} ({s['env_steps']:,} env steps in all)",
+        f"success rate (last iteration with finished episodes): {pct(s['success_rate'])}",
+        f"throughput: {rate(s['steps_per_s'])} steps/s with learning, {rate(s['env_steps_per_s'])} steps/s "
+        f"inside env.step ({s['num_envs']} worlds, {s['world_size']} process(es), {s['device']}, "
+        f"{s['backend']})",
+        f"checkpoint: {s['checkpoint']}",
+    ])  # fmt: skip
 
 
 def register(app: typer.Typer) -> None:
-    @app.command("train-teacher", context_settings={"allow_extra_args": True, "ignore_unknown_options": True})
-    def _cmd(ctx: typer.Context) -> None:
-        """Not available yet: arrives with issue 6 (teacher training)."""
-        raise NotYetAvailable("train-teacher", "it arrives with issue 6 (teacher training)")
+    @app.command("train-teacher")
+    def train_teacher(
+        taxonomy: Annotated[
+            list[str] | None, typer.Option("--taxonomy", help=_H["taxonomy"] + " Repeat or comma-separate.")
+        ] = None,
+        objects: Annotated[str | None, typer.Option("--objects", help=_H["objects"])] = None,
+        split: Annotated[str | None, typer.Option("--split", help=_H["split"])] = None,
+        num_envs: Annotated[int | None, typer.Option("--num-envs", help=_H["num_envs"])] = None,
+        iterations: Annotated[int, typer.Option("--iterations", help=_H["iterations"])] = 1500,
+        device: Annotated[str, typer.Option("--device", help=_H["device"])] = "auto",
+        backend: Annotated[str, typer.Option("--backend", help=_H["backend"])] = "auto",
+        reward: Annotated[
+            str | None, typer.Option("--reward", help=f"Reward: {', '.join(REWARDS)} (default grit).")
+        ] = None,
+        w_mimic: Annotated[
+            float | None, typer.Option("--w-mimic", help="Weight of alpha_mimic in the naive-sum reward.")
+        ] = None,
+        no_bps: Annotated[
+            bool, typer.Option("--no-bps", help="Leave the basis-point-set features out of the observation.")
+        ] = False,
+        seed: Annotated[int | None, typer.Option("--seed", help=_H["seed"])] = None,
+        name: Annotated[str | None, typer.Option("--name", help=_H["name"])] = None,
+        out: Annotated[Path | None, typer.Option("--out", help=_H["out_dir"], metavar="DIR")] = None,
+        resume: Annotated[Path | None, typer.Option("--resume", help=_H["resume"], metavar="RUN")] = None,
+        time_limit: Annotated[
+            str | None,
+            typer.Option("--time-limit", help="Stop and save after this much training time (e.g. 9m, 540)."),
+        ] = None,
+        hand: Annotated[str | None, typer.Option("--hand", help=_H["hand"])] = None,
+        templates: Annotated[
+            Path | None, typer.Option("--templates", help=_H["templates"], metavar="DIR")
+        ] = None,
+        force: Force = False,
+        config: ConfigFile = None,
+        set_: Set = None,
+        quiet: Quiet = False,
+        json: Json = False,
+        debug: Debug = False,
+    ) -> None:
+        """Train one universal taxonomy-conditioned grasping policy with PPO (rsl-rl-lib).
+
+        Writes runs/<name>/: config.json, checkpoints/model_<it>.pt, metrics.h5 (success rate,
+        contact precision, MJE, every reward term, episode length, throughput per iteration),
+        tb/ (TensorBoard) and manifest.json. --resume RUN continues a run (iteration count,
+        optimizer, normalizers); Ctrl-C saves a checkpoint first. Several GPUs:
+        torchrun --nproc_per_node N -m grit_cli train-teacher ... (CPU processes use gloo).
+        """
+        from grit_cli.rl import distributed
+        from grit_cli.rl.teacher import run_train_teacher
+
+        setup(quiet, json, debug)
+        if reward is not None and reward not in REWARDS:
+            raise GritError(f"unknown --reward '{reward}': use one of {', '.join(REWARDS)}")
+        if backend not in ("auto", "warp", "cpu"):
+            raise GritError(f"unknown --backend '{backend}': use auto, warp or cpu")
+        if split is not None and split not in ("train", "test", "all"):
+            raise GritError(f"unknown --split '{split}': use train, test or all")
+        overrides = []
+        if reward is not None:
+            overrides.append(f'task.reward.formulation="{reward}"')
+        if w_mimic is not None:
+            overrides.append(f"task.reward.w_mimic={w_mimic}")
+        if no_bps:
+            overrides.append("task.obs.bps=false")
+        if time_limit is not None:
+            overrides.append(f"run.time_limit_s={parse_duration(time_limit)}")
+        tax = tuple(t.strip() for item in taxonomy or [] for t in item.split(",") if t.strip()) or None
+        opts = TrainTeacherOptions(
+            taxonomy=tax, objects=objects, split=split, hand=hand, templates=templates, num_envs=num_envs,
+            seed=seed, iterations=iterations, device=device, backend=backend, name=name or "", out_dir=out,
+            resume=resume, force=force, config_file=config, overrides=(*(set_ or []), *overrides),
+        )  # fmt: skip
+        summary = run_train_teacher(opts)
+        if not distributed.from_env().is_main:
+            return
+        console.result(summary, format_summary(summary))
+        if summary.get("status") == "interrupted":
+            # a GritError, not KeyboardInterrupt: typer turns that into a return value (exit 0 in main)
+            raise GritError(f"interrupted after saving {summary['checkpoint']}: continue with "
+                            f"grit train-teacher --resume {summary['run']}", exit_code=130)  # fmt: skip

@@ -1,0 +1,1 @@
+"""Teacher training (rsl-rl PPO), its run folders and the trained policy for inference."""

@@ -1,0 +1,184 @@
+"""Configuration of teacher training: PPO and network sections (rsl-rl-lib 5.5.1), the run, the task.
+
+One universal policy over the chosen taxonomies (the paper samples one of 30 per reset) trained with
+rsl-rl's PPO and MLPModel as they are. Defaults are ours (the paper gives none) and aim at thousands
+of worlds on one GPU; every key is settable, e.g. `--set ppo.learning_rate=3e-4`,
+`--set network.actor_hidden_dims=[256,128]`, `--set task.reward.gamma_m=5`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any, Literal
+
+from grit_cli.config import _apply, to_dict
+from grit_cli.task.config import TaskConfig
+
+RSL_RL_VERSION = "5.5.1"  # the config keys below are those of rsl-rl-lib 5.x
+
+
+@dataclasses.dataclass(frozen=True)
+class NetworkConfig:
+    """Actor and critic: rsl-rl MLPModels over the "policy" and "critic" observation groups."""
+
+    actor_hidden_dims: tuple[int, ...] = (512, 256, 128)
+    critic_hidden_dims: tuple[int, ...] = (512, 256, 128)
+    activation: str = "elu"
+    obs_normalization: bool = True
+    """Running mean/std normalization of the inputs (saved in checkpoints, restored on resume)."""
+    init_std: float = 0.5
+    """Initial action noise std; actions are clipped to [-1, 1], so 1.0 saturates a third of them."""
+    std_type: Literal["scalar", "log"] = "log"
+    """Parameterize the learned std directly or as its log (log keeps it positive)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class PPOConfig:
+    """rsl-rl PPO hyperparameters."""
+
+    num_steps_per_env: int = 32
+    """Rollout length per world and iteration (an episode is 130 steps)."""
+    num_learning_epochs: int = 5
+    num_mini_batches: int = 4
+    clip_param: float = 0.2
+    gamma: float = 0.99
+    lam: float = 0.95
+    """GAE lambda."""
+    value_loss_coef: float = 1.0
+    entropy_coef: float = 0.003
+    learning_rate: float = 5e-4
+    schedule: Literal["adaptive", "fixed"] = "adaptive"
+    """adaptive: rsl-rl scales the learning rate to keep the policy KL near desired_kl."""
+    desired_kl: float = 0.01
+    max_grad_norm: float = 1.0
+    use_clipped_value_loss: bool = True
+    normalize_advantage_per_mini_batch: bool = False
+
+
+@dataclasses.dataclass(frozen=True)
+class RunConfig:
+    """Checkpoints, logging and stopping."""
+
+    save_interval: int = 100
+    """Save a checkpoint every this many iterations (and always at the end or on Ctrl-C)."""
+    keep_checkpoints: int = 5
+    """Periodic checkpoints kept besides the latest (older ones are deleted; 0 keeps only the latest)."""
+    time_limit_s: float = 0.0
+    """Stop after the iteration that passes this many seconds of training and save (0: no limit)."""
+    random_episode_start: bool = True
+    """Start the first episodes at random lengths, so that resets do not happen all at once."""
+    time_env_steps: bool = True
+    """Time env.step alone (a device sync around it) for the environment-only throughput figure."""
+    check_nan: bool = True
+    """Stop with an error when the environment returns NaN (costs host syncs per step)."""
+    log_interval_s: float = 10.0
+    """When stderr is not a terminal, print a progress line at most this often."""
+    metrics_interval_s: float = 60.0
+    """Rewrite metrics.h5 at least this often (and at every checkpoint)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class TeacherConfig:
+    """Everything that defines a teacher run besides its inputs (objects, templates) and size."""
+
+    ppo: PPOConfig = dataclasses.field(default_factory=PPOConfig)
+    network: NetworkConfig = dataclasses.field(default_factory=NetworkConfig)
+    run: RunConfig = dataclasses.field(default_factory=RunConfig)
+    task: TaskConfig = dataclasses.field(default_factory=TaskConfig)
+
+
+# Sections that define the learned policy: a resumed run may not change them.
+FIXED_SECTIONS = ("network", "task")
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainTeacherOptions:
+    """Options of `grit train-teacher`. None means: the resumed run's value, else the default."""
+
+    taxonomy: tuple[str, ...] | None = None
+    """Grasp types the universal policy learns: all (default), or names / slugs / Feix ids."""
+    objects: str | None = None
+    """Object set: a name under objects/ or a folder written by grit assets (default ycb)."""
+    split: Literal["train", "test", "all"] | None = None
+    """Which objects of the set to train on (default train)."""
+    hand: str | None = None
+    """Hand description (default shadow_hand)."""
+    templates: Path | None = None
+    """Folder of the grasp templates (default taxonomies/<hand>/)."""
+    num_envs: int | None = None
+    """Simulated worlds in all (default 4096 on a GPU, 16 on the CPU), split evenly over torchrun ranks."""
+    seed: int | None = None
+    """Seed of the network initialization and of the episodes (rank r uses seed + 1009 r)."""
+    iterations: int = 1500
+    """PPO iterations to run in this invocation (a resumed run continues its iteration count)."""
+    device: str = "auto"
+    """cuda, cuda:N, cpu or auto (cuda when available); under torchrun each rank uses cuda:LOCAL_RANK."""
+    backend: Literal["auto", "warp", "cpu"] = "auto"
+    """Physics: warp (MuJoCo Warp), cpu (mujoco.batch) or auto (warp on a GPU, cpu otherwise)."""
+    name: str = ""
+    """Run name: <out>/<name>/ (default from the objects, taxonomies, reward and seed)."""
+    out_dir: Path | None = None
+    """Folder that holds runs (default runs/ under the working directory or GRIT_HOME)."""
+    resume: Path | None = None
+    """A run folder (or a name under runs/) to continue from its latest checkpoint."""
+    force: bool = False
+    """Start the run over even if the folder holds a finished run of the same config."""
+    config: TeacherConfig | None = None
+    """Base config of a new run (default TeacherConfig()); a resumed run starts from its own."""
+    config_file: Path | None = None
+    """TOML file applied on top of the base config."""
+    overrides: tuple[str, ...] = ()
+    """Dotted overrides applied last, e.g. ("ppo.learning_rate=3e-4",)."""
+
+
+def to_rsl_rl(cfg: TeacherConfig, run_name: str = "") -> dict[str, Any]:
+    """The train_cfg dict of rsl-rl-lib 5.x's OnPolicyRunner."""
+    n, p, r = cfg.network, cfg.ppo, cfg.run
+    dist = {"class_name": "GaussianDistribution", "init_std": n.init_std, "std_type": n.std_type}
+    return {
+        "num_steps_per_env": p.num_steps_per_env,
+        "save_interval": r.save_interval,
+        "check_for_nan": r.check_nan,
+        "obs_groups": {"actor": ["policy"], "critic": ["critic"]},
+        "actor": {
+            "class_name": "MLPModel", "hidden_dims": list(n.actor_hidden_dims), "activation": n.activation,
+            "obs_normalization": n.obs_normalization, "distribution_cfg": dist,
+        },
+        "critic": {
+            "class_name": "MLPModel", "hidden_dims": list(n.critic_hidden_dims), "activation": n.activation,
+            "obs_normalization": n.obs_normalization,
+        },
+        "algorithm": {
+            "class_name": "PPO", "num_learning_epochs": p.num_learning_epochs,
+            "num_mini_batches": p.num_mini_batches, "clip_param": p.clip_param, "gamma": p.gamma,
+            "lam": p.lam, "value_loss_coef": p.value_loss_coef, "entropy_coef": p.entropy_coef,
+            "learning_rate": p.learning_rate, "schedule": p.schedule, "desired_kl": p.desired_kl,
+            "max_grad_norm": p.max_grad_norm, "use_clipped_value_loss": p.use_clipped_value_loss,
+            "normalize_advantage_per_mini_batch": p.normalize_advantage_per_mini_batch,
+        },
+        "logger": "tensorboard",
+        "run_name": run_name,
+    }  # fmt: skip
+
+
+def from_dict(data: dict[str, Any], where: str) -> TeacherConfig:
+    """A TeacherConfig from its to_dict() form (as stored in a run's config.json)."""
+    return _apply(TeacherConfig(), data, where)
+
+
+def changed_keys(a: TeacherConfig, b: TeacherConfig, sections: tuple[str, ...] = FIXED_SECTIONS) -> list[str]:
+    """Dotted keys of `sections` whose values differ between two configs."""
+    out: list[str] = []
+
+    def walk(x: Any, y: Any, prefix: str) -> None:
+        if isinstance(x, dict):
+            for k in x:
+                walk(x[k], y.get(k) if isinstance(y, dict) else None, f"{prefix}{k}.")
+        elif x != y:
+            out.append(prefix[:-1])
+
+    da, db = to_dict(a), to_dict(b)
+    for s in sections:
+        walk(da[s], db[s], f"{s}.")
+    return out

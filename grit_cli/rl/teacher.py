@@ -1,0 +1,311 @@
+"""`run_train_teacher(opts)`: one universal taxonomy-conditioned policy trained with rsl-rl's PPO.
+
+    summary = run_train_teacher(TrainTeacherOptions(objects="ycb", iterations=1500))
+
+Inputs (hand, templates, object set) are validated before anything is written. Rank 0 owns the
+run folder: config.json before training, then checkpoints, metrics.h5, TensorBoard events and the
+manifest at every checkpoint. `resume` continues a run from its latest checkpoint: the same
+iteration count, optimizer state and observation normalizers, with fresh episodes.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import datetime as _dt
+import io
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from grit_cli import console
+from grit_cli.artifacts import TEACHER, hash_artifact, sha256_json, up_to_date
+from grit_cli.config import resolve, to_dict
+from grit_cli.errors import GritError
+from grit_cli.rl import distributed
+from grit_cli.rl.config import TeacherConfig, TrainTeacherOptions, changed_keys, from_dict, to_rsl_rl
+from grit_cli.rl.metrics import MetricsTable
+from grit_cli.rl.progress import ProgressLine
+from grit_cli.rl.run_dir import RunDir, open_run, resolve_run_path
+from grit_cli.rl.runner import StopTraining, TeacherRunner, TimedEnv, stop_on_signals
+
+FIXED_OPTIONS = ("taxonomy", "objects", "split", "hand", "templates")  # a resume may not change these
+DEFAULT_OPTIONS = {"taxonomy": ("all",), "objects": "ycb", "split": "train", "hand": "shadow_hand",
+                   "templates": None, "seed": 0, "num_envs": 0}  # fmt: skip
+
+
+@dataclasses.dataclass
+class Inputs:
+    hand: Any
+    templates: list
+    objects: list
+    objects_path: Path
+    templates_path: Path
+
+    def hashes(self) -> dict[str, str]:
+        return {str(self.objects_path): hash_artifact(self.objects_path),
+                str(self.templates_path): hash_artifact(self.templates_path)}  # fmt: skip
+
+
+def load_inputs(opts: dict[str, Any]) -> Inputs:
+    """Hand, templates and the object split; GritError (one sentence) when one is missing."""
+    from grit_cli.assets.objectset import load_object_set
+    from grit_cli.hands import load_hand
+    from grit_cli.taxonomy.templates import folder_for, load_templates
+
+    hand = load_hand(opts["hand"])
+    folder = Path(opts["templates"]) if opts["templates"] else folder_for(hand)
+    tax = opts["taxonomy"]
+    names = "all" if tuple(tax) == ("all",) else list(tax)
+    templates = load_templates(hand, names, folder=folder)
+    objset = load_object_set(opts["objects"])
+    objects = list(objset.split(opts["split"]))
+    if not objects:
+        raise GritError(f"object set {objset.folder} has no {opts['split']} objects: pick another --split")
+    return Inputs(hand, templates, objects, objset.folder, folder)
+
+
+def default_name(opts: dict[str, Any], cfg: TeacherConfig) -> str:
+    """teacher_<objects>_<taxonomies>_<reward>[_nobps]_s<seed>: the same command names the same run."""
+    tax = tuple(opts["taxonomy"])
+    if tax == ("all",):
+        tag = "all"
+    elif len(tax) <= 2:
+        tag = "+".join(str(t).replace("/", "_") for t in tax)
+    else:
+        tag = f"{len(tax)}types-{sha256_json(list(tax))[:6]}"
+    bps = "" if cfg.task.obs.bps else "_nobps"
+    return f"teacher_{Path(opts['objects']).name}_{tag}_{cfg.task.reward.formulation}{bps}_s{opts['seed']}"
+
+
+def _options(opts: TrainTeacherOptions, stored: dict[str, Any] | None) -> dict[str, Any]:
+    """The run's options: given ones, else the stored run's (resume), else the defaults."""
+    out = {}
+    for k, default in DEFAULT_OPTIONS.items():
+        given = getattr(opts, k)
+        if given is not None:
+            out[k] = tuple(given) if k == "taxonomy" else str(given) if k == "templates" else given
+        elif stored is not None and k in stored:
+            out[k] = tuple(stored[k]) if k == "taxonomy" else stored[k]
+        else:
+            out[k] = default
+    if stored is not None:
+        for k in FIXED_OPTIONS:
+            if out[k] != (tuple(stored[k]) if k == "taxonomy" else stored[k]):
+                raise GritError(f"the run was trained with {k} {stored[k]!r}, not {out[k]!r}: "
+                                "start a new run (another --name) to change it")  # fmt: skip
+    return out
+
+
+def _config(opts: TrainTeacherOptions, stored: dict[str, Any] | None, where: str) -> TeacherConfig:
+    base = from_dict(stored, where) if stored is not None else opts.config or TeacherConfig()
+    cfg = resolve(TeacherConfig, opts.config_file, opts.overrides, base=base)
+    if stored is not None:
+        bad = changed_keys(base, cfg)
+        if bad:
+            raise GritError(f"a resumed run keeps its network and task, but this changes {', '.join(bad)}: "
+                            "start a new run (another --name) instead")  # fmt: skip
+    if cfg.ppo.num_steps_per_env < 1 or cfg.ppo.num_mini_batches < 1:
+        raise GritError("ppo.num_steps_per_env and ppo.num_mini_batches must be at least 1")
+    return cfg
+
+
+def _prepare_run(opts: TrainTeacherOptions, options: dict, cfg: TeacherConfig, inputs: Inputs) -> tuple:
+    """Rank 0's decision about the run folder: ('train', path) or ('skip', path)."""
+    if opts.resume is not None:
+        return "train", str(open_run(opts.resume, need_checkpoint=True).path)
+    name = opts.name or default_name(options, cfg)
+    run = RunDir(resolve_run_path(name, opts.out_dir))
+    if run.path.exists():
+        expected = manifest_config(options, cfg, opts.iterations)
+        if not opts.force and up_to_date(run.path, TEACHER, expected, inputs.hashes()):
+            return "skip", str(run.path)
+        if not opts.force:
+            raise GritError(f"{run.path} already holds a run: continue it with --resume {run.path}, "
+                            "start it over with --force, or pick another --name")  # fmt: skip
+        run.remove()
+    run.path.mkdir(parents=True)
+    return "train", str(run.path)
+
+
+def manifest_config(options: dict, cfg: TeacherConfig, iterations: int) -> dict[str, Any]:
+    """What a run's manifest records as its config: the fixed options, the config, the iterations done."""
+    fixed = {k: (list(v) if isinstance(v, tuple) else v) for k, v in options.items()}
+    return {"options": fixed, "config": to_dict(cfg), "iterations": iterations}
+
+
+def run_train_teacher(opts: TrainTeacherOptions) -> dict[str, Any]:
+    """Train (or continue) a teacher run; returns the summary printed by the CLI."""
+    from grit_cli.task.env import GraspEnv
+
+    if opts.iterations < 1:
+        raise GritError(f"--iterations must be at least 1, not {opts.iterations}")
+    dist = distributed.from_env()
+    if not dist.is_main:
+        console.mode.quiet, console.mode.json = True, False
+    device = distributed.resolve_device(opts.device, dist)
+    backend = opts.backend if opts.backend != "auto" else ("warp" if device.startswith("cuda") else "cpu")
+    stored = open_run(opts.resume).read_config() if opts.resume is not None else None
+    options = _options(opts, stored["options"] if stored else None)
+    cfg = _config(opts, stored["config"] if stored else None, "config.json of the resumed run")
+    num_envs = options["num_envs"] or (4096 if device.startswith("cuda") else 16)
+    if num_envs < dist.world_size:
+        raise GritError(f"--num-envs {num_envs} is fewer than the {dist.world_size} torchrun processes")
+    per_rank = num_envs // dist.world_size
+    if per_rank * cfg.ppo.num_steps_per_env < cfg.ppo.num_mini_batches:
+        raise GritError(f"{per_rank} worlds x {cfg.ppo.num_steps_per_env} steps cannot fill "
+                        f"{cfg.ppo.num_mini_batches} mini-batches: use more --num-envs")  # fmt: skip
+    options["num_envs"] = per_rank * dist.world_size
+    inputs = load_inputs(options)
+    distributed.init(dist, device)
+    decision = None
+    if dist.is_main:
+        try:
+            decision = _prepare_run(opts, options, cfg, inputs)
+        except GritError as e:
+            decision = ("error", e.message)
+    decision = distributed.broadcast(decision, dist)
+    if decision[0] == "error":
+        distributed.shutdown(dist)
+        raise GritError(decision[1])
+    run = RunDir(decision[1])
+    if decision[0] == "skip":
+        distributed.shutdown(dist)
+        return _skipped_summary(run)
+
+    # the same seed per rank for every iteration count would replay the same first episodes
+    start_hint = run.checkpoints()[-1][0] + 1 if stored is not None else 0
+    rank_seed = options["seed"] + 1009 * dist.rank + start_hint
+    torch.manual_seed(rank_seed)
+    env = GraspEnv(inputs.hand, inputs.templates, inputs.objects, cfg.task, num_envs=per_rank,
+                   backend=backend, device=device, seed=rank_seed)  # fmt: skip
+    train_cfg = to_rsl_rl(cfg, run.path.name)
+    rsl_out = sys.stderr if console.mode.debug and dist.is_main else io.StringIO()
+    state: dict[str, Any] = {}
+
+    def on_save(runner: TeacherRunner, ckpt: Path) -> None:
+        _write_manifest(run, runner, ckpt, options, cfg, inputs, state)
+
+    with contextlib.redirect_stdout(rsl_out):  # rsl-rl prints models and notes on stdout
+        runner = TeacherRunner(TimedEnv(env, cfg.run.time_env_steps), train_cfg, device, dist, run,
+                               keep_checkpoints=cfg.run.keep_checkpoints, time_limit_s=cfg.run.time_limit_s,
+                               metrics_interval_s=cfg.run.metrics_interval_s, on_save=on_save)  # fmt: skip
+    obs = env.get_observations()
+    obs_dims = {k: int(v.shape[-1]) for k, v in obs.items()}
+    if stored is not None:
+        if stored["env"].get("obs_dims") != obs_dims:
+            raise GritError(f"{run.config_path} records observations {stored['env'].get('obs_dims')}, "
+                            f"the environment now gives {obs_dims}: start a new run")  # fmt: skip
+        ckpt = run.latest_checkpoint()
+        metrics = MetricsTable.read(run.metrics_path) if run.metrics_path.exists() else MetricsTable()
+        runner.resume_from(ckpt, metrics)
+        done = runner.current_learning_iteration
+        console.log(f"resuming {run.path} from {ckpt.name} ({done} iterations done)")
+    start_it = runner.current_learning_iteration
+    if dist.is_main:
+        _check_inputs(stored, inputs)
+        _write_config(run, stored, options, cfg, train_cfg, env, obs_dims, inputs, dist, device, backend,
+                      start_it, opts.iterations)  # fmt: skip
+        state["hashes"] = inputs.hashes()
+    console.log(
+        f"training {run.path}: {len(inputs.templates)} grasp types, {len(inputs.objects)} objects, "
+        f"{options['num_envs']} worlds ({dist.world_size} x {per_rank}) on {device} ({backend}), "
+        f"obs {obs_dims['policy']} -> {env.num_actions} actions, "
+        f"iterations {start_it}..{start_it + opts.iterations - 1}"
+    )
+    runner.progress = ProgressLine(start_it, opts.iterations, cfg.run.time_limit_s, cfg.run.log_interval_s,
+                                   enabled=dist.is_main)  # fmt: skip
+    status = "finished"
+    try:
+        with stop_on_signals(runner), contextlib.redirect_stdout(rsl_out):
+            runner.learn(opts.iterations, init_at_random_ep_len=cfg.run.random_episode_start)
+    except StopTraining as e:
+        status = e.reason
+    finally:
+        runner.progress.close()
+        runner.logger.close()
+    runner.status = status
+    if dist.is_main and runner.saved is not None:
+        _write_manifest(run, runner, runner.saved, options, cfg, inputs, state)
+    distributed.shutdown(dist)
+    return _summary(run, runner, start_it, options, device, backend, dist)
+
+
+def _check_inputs(stored: dict | None, inputs: Inputs) -> None:
+    if stored is None:
+        return
+    for path, digest in inputs.hashes().items():
+        if stored.get("inputs", {}).get(path) not in (None, digest):
+            console.warn(f"{path} changed since this run started (rebuilt?); continuing with its new content")
+
+
+def _write_config(run, stored, options, cfg, train_cfg, env, obs_dims, inputs, dist, device, backend,
+                  start_it, iterations) -> None:  # fmt: skip
+    invocations = list((stored or {}).get("invocations", []))
+    invocations.append({
+        "start_iteration": start_it, "iterations": iterations, "end_iteration": start_it + iterations,
+        "command": list(sys.argv), "world_size": dist.world_size, "device": device, "backend": backend,
+        "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+    })  # fmt: skip
+    run.write_config({
+        "options": {k: (list(v) if isinstance(v, tuple) else v) for k, v in options.items()}
+        | {"device": device, "backend": backend, "world_size": dist.world_size},
+        "config": to_dict(cfg),
+        "rsl_rl": train_cfg,
+        "env": {
+            "templates": list(env.templates.slugs), "objects": [o.name for o in inputs.objects],
+            "num_actions": env.num_actions, "obs_dims": obs_dims,
+            "max_episode_length": env.max_episode_length,
+        },
+        "inputs": inputs.hashes(),
+        "invocations": invocations,
+    })  # fmt: skip
+
+
+def _write_manifest(run, runner, ckpt, options, cfg, inputs, state) -> None:
+    last = runner.metrics.rows[-1] if runner.metrics.rows else {}
+    keep = ("train/success_rate", "train/precision", "train/mje", "train/episode_return",
+            "perf/total_steps_per_s")  # fmt: skip
+    run.write_manifest(
+        manifest_config(options, cfg, runner.current_learning_iteration + 1),
+        state.get("hashes") or inputs.hashes(),
+        {"status": runner.status, "iterations": runner.current_learning_iteration + 1,
+         "env_steps": runner.env_steps, "checkpoint": str(ckpt.relative_to(run.path)),
+         "metrics": {k: last[k] for k in keep if k in last and math.isfinite(last[k])}},
+    )  # fmt: skip
+
+
+def _last_finite(rows: list[dict], key: str) -> float | None:
+    for r in reversed(rows):
+        v = r.get(key)
+        if v is not None and math.isfinite(v):
+            return float(v)
+    return None
+
+
+def _summary(run, runner, start_it, options, device, backend, dist) -> dict[str, Any]:
+    rows = [r for r in runner.metrics.rows if r["iteration"] >= start_it]
+    mean = lambda k: (sum(r[k] for r in rows) / len(rows)) if rows else None  # noqa: E731
+    env_rates = [r["perf/env_steps_per_s"] for r in rows if math.isfinite(r["perf/env_steps_per_s"])]
+    return {
+        "run": str(run.path), "status": runner.status, "start_iteration": start_it,
+        "iterations": runner.current_learning_iteration + 1, "env_steps": runner.env_steps,
+        "checkpoint": str(runner.saved) if runner.saved else None,
+        "success_rate": _last_finite(rows, "train/success_rate"),
+        "episode_return": _last_finite(rows, "train/episode_return"),
+        "steps_per_s": mean("perf/total_steps_per_s"),
+        "env_steps_per_s": sum(env_rates) / len(env_rates) if env_rates else None,
+        "seconds": runner.session_time_s, "num_envs": options["num_envs"], "world_size": dist.world_size,
+        "device": device, "backend": backend, "skipped": False,
+    }  # fmt: skip
+
+
+def _skipped_summary(run: RunDir) -> dict[str, Any]:
+    m = run.read_manifest()
+    x = m.extra
+    return {"run": str(run.path), "status": x.get("status"), "iterations": x.get("iterations"),
+            "env_steps": x.get("env_steps"), "checkpoint": str(run.path / x.get("checkpoint", "")),
+            **{k.split("/")[-1]: v for k, v in x.get("metrics", {}).items()}, "skipped": True}  # fmt: skip

@@ -1,0 +1,232 @@
+"""grit train-teacher: tiny CPU runs of the CLI (checkpoint, metrics, manifest, resume, Ctrl-C, torchrun).
+
+Physics is slow on the CPU, so every run is a few iterations of 8 steps in 2-4 worlds of one coarse object.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+from conftest import ROOT, run_grit
+
+from grit_cli.artifacts import TEACHER, open_h5, read_manifest, verify_outputs
+from grit_cli.rl.metrics import EpisodeStats, MetricsTable, read_metrics
+
+TEMPLATES = ROOT / "taxonomies" / "shadow_hand"
+TINY = ("--set", "ppo.num_steps_per_env=8", "--set", "run.save_interval=1",
+        "--set", "network.actor_hidden_dims=[32,32]",
+        "--set", "network.critic_hidden_dims=[32,32]")  # fmt: skip
+STEPS = 8  # ppo.num_steps_per_env above
+UPDATES = 5 * 4  # PPO's default epochs x mini-batches: optimizer steps per iteration
+
+
+@pytest.fixture(scope="session")
+def object_set(ycb_dir: Path, menagerie_root: Path, tmp_path_factory) -> Path:
+    """One YCB object through the real grit assets, with coarse settings (a few seconds)."""
+    out = tmp_path_factory.mktemp("objects")
+    r = run_grit(
+        "assets", "--from", str(ycb_dir), "--only", "013_apple", "--name", "tiny", "--out", str(out),
+        "--set", "drop_test=false", "--set", "coacd.max_convex_hull=4", "--set", "coacd.threshold=0.3",
+        "--set", "coacd.mcts_iterations=20", "--set", "coacd.resolution=500", "--set", "remesh.resolution=48",
+        "--set", "remesh.target_faces=400", "--set", "grid.resolution=24", "--set", "surface_points=512",
+        "--jobs", "1", "--quiet", "--json",
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    return out / "tiny"
+
+
+def train(tmp: Path, *args: str, objects: Path | None = None, name: str = "tiny", **kw):
+    base = ["train-teacher", "--templates", str(TEMPLATES), "--taxonomy", "power_sphere,tripod",
+            "--num-envs", "4", "--device", "cpu", "--out", str(tmp / "runs"), "--name", name,
+            *TINY]  # fmt: skip
+    if objects is not None:
+        base += ["--objects", str(objects)]
+    return run_grit(*base, *args, cwd=tmp, **kw)
+
+
+@pytest.fixture(scope="module")
+def tiny_run(object_set: Path, tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("train")
+    r = train(tmp, "--iterations", "2", "--json", objects=object_set)
+    assert r.returncode == 0, r.stderr
+    return tmp, tmp / "runs" / "tiny", json.loads(r.stdout)
+
+
+def ckpt(run: Path, it: int) -> dict:
+    return torch.load(run / "checkpoints" / f"model_{it}.pt", weights_only=False)
+
+
+# ----------------------------------------------------------------------------- metrics (no physics)
+
+
+def test_episode_stats_average_the_episodes_that_ended():
+    stats = EpisodeStats(num_envs=2, device="cpu")
+    zero = torch.tensor(0.0)
+    ep = {k: zero for k in ("count", "success", "precision", "precision_count", "mje", "mje_count",
+                            "lift_height", "failed", "success_2_3", "count_2_3")}  # fmt: skip
+    log = {"/reward/r_h": torch.tensor([0.2, 0.4]), "/reward/total": torch.tensor(1.0)}
+    stats.step(torch.tensor([1.0, 2.0]), torch.tensor([0.0, 0.0]), {"episode": ep, "log": log})
+    # world 1 ends after 2 steps (return 2 + 3), successful, precision 0.5; world 0 goes on
+    ended = dict(ep, count=torch.tensor(1.0), success=torch.tensor(1.0), precision=torch.tensor(0.5),
+                 precision_count=torch.tensor(1.0), lift_height=torch.tensor(0.08))  # fmt: skip
+    log2 = {"/reward/r_h": torch.tensor([0.6, 0.8]), "/reward/total": torch.tensor(3.0)}
+    stats.step(torch.tensor([1.0, 3.0]), torch.tensor([0.0, 1.0]), {"episode": ended, "log": log2})
+    s = stats.summary()
+    assert s["train/episodes"] == 1 and s["train/success_rate"] == 1.0
+    assert s["train/episode_return"] == pytest.approx(5.0) and s["train/episode_length"] == 2.0
+    assert s["train/precision"] == 0.5 and s["train/lift_height"] == pytest.approx(0.08)
+    assert math.isnan(s["train/mje"]) and math.isnan(s["train/success_rate_2_3"])  # no such episodes
+    assert s["reward/r_h"] == pytest.approx(0.5) and s["reward/total"] == pytest.approx(2.0)
+    # the next iteration starts from zero sums, and world 1's new episode from a zero return
+    both = {"episode": dict(ep, count=torch.tensor(2.0))}
+    stats.step(torch.tensor([1.0, 1.0]), torch.tensor([1.0, 1.0]), both)
+    s = stats.summary()
+    assert s["train/episode_return"] == pytest.approx((3.0 + 1.0) / 2) and s["train/episode_length"] == 2.0
+
+
+def test_metrics_table_writes_a_stamped_h5_and_truncates(tmp_path: Path):
+    t = MetricsTable()
+    for i in range(3):
+        t.append({"iteration": i, "env_steps": 32 * (i + 1), "train/success_rate": 0.1 * i})
+    with pytest.raises(ValueError):
+        t.append({"iteration": 5, "env_steps": 0})
+    t.write(tmp_path / "metrics.h5")
+    with open_h5(tmp_path / "metrics.h5", TEACHER) as f:
+        assert f.attrs["rows"] == 3
+    back = MetricsTable.read(tmp_path / "metrics.h5")
+    back.truncate(2)
+    assert [r["iteration"] for r in back.rows] == [0, 1]
+    assert read_metrics(tmp_path)["env_steps"].tolist() == [32, 64, 96]
+
+
+# ----------------------------------------------------------------------------- the CLI
+
+
+def test_tiny_cpu_run_writes_checkpoint_metrics_and_manifest(tiny_run):
+    _, run, summary = tiny_run
+    assert summary["status"] == "finished" and summary["iterations"] == 2
+    assert summary["env_steps"] == 2 * 4 * STEPS
+    assert {p.name for p in (run / "checkpoints").iterdir()} == {"model_0.pt", "model_1.pt"}
+    m = read_manifest(run, TEACHER)
+    assert m.extra["status"] == "finished" and m.extra["checkpoint"] == "checkpoints/model_1.pt"
+    assert not verify_outputs(run, m) and "metrics.h5" in m.outputs
+    assert any(p.name.startswith("events.out.tfevents") for p in (run / "tb").iterdir())
+    cfg = json.loads((run / "config.json").read_text())
+    assert cfg["env"]["templates"] == ["power_sphere", "tripod"]
+    assert cfg["rsl_rl"]["actor"]["hidden_dims"] == [32, 32]
+    data = read_metrics(run)
+    assert data["iteration"].tolist() == [0, 1] and data["env_steps"].tolist() == [32, 64]
+    for key in ("reward/r_h", "reward/alpha_mimic", "reward/r_pen", "reward/total", "loss/value",
+                "perf/total_steps_per_s", "perf/env_steps_per_s"):  # fmt: skip
+        assert key in data and all(math.isfinite(x) for x in data[key]), key
+    # the paper's metrics are columns too (nan while no episode has ended)
+    assert {"train/success_rate", "train/precision", "train/mje", "train/episode_length"} <= set(data)
+    assert (data["perf/env_steps_per_s"] >= data["perf/total_steps_per_s"]).all()
+
+
+def test_the_policy_loads_for_inference_and_drives_the_env(tiny_run):
+    from grit_cli.rl.policy import load_policy, make_env
+
+    _, run, _ = tiny_run
+    policy, info = load_policy(run, "cpu")
+    assert info.iterations == 2 and info.templates == ("power_sphere", "tripod")
+    assert info.config.network.actor_hidden_dims == (32, 32)
+    env = make_env(info, num_envs=2)
+    obs = env.get_observations()
+    a = policy(obs)
+    assert a.shape == (2, env.num_actions) and torch.isfinite(a).all() and a.abs().max() <= 1.0
+    assert torch.equal(a, policy(obs))  # deterministic: the Gaussian's mean
+    _, r, _, _ = env.step(a)
+    assert torch.isfinite(r).all()
+
+
+def test_resume_continues_iterations_optimizer_and_normalizer(tiny_run, object_set: Path, tmp_path: Path):
+    tmp, run, _ = tiny_run
+    copy = tmp_path / "runs" / "tiny"
+    shutil.copytree(run, copy)
+    r = run_grit("train-teacher", "--resume", str(copy), "--iterations", "1", "--json", cwd=tmp)
+    assert r.returncode == 0, r.stderr
+    s = json.loads(r.stdout)
+    assert s["start_iteration"] == 2 and s["iterations"] == 3 and s["env_steps"] == 3 * 4 * STEPS
+    before, after = ckpt(copy, 1), ckpt(copy, 2)
+    assert after["iter"] == 2 and after["infos"]["grit"]["iterations"] == 3
+    step = lambda c: c["optimizer_state_dict"]["state"][0]["step"].item()  # noqa: E731
+    assert step(after) == step(before) + UPDATES  # Adam went on from its saved state
+    count = lambda c: c["actor_state_dict"]["obs_normalizer.count"].item()  # noqa: E731
+    assert count(after) == count(before) + 4 * STEPS  # so did the observation normalizer
+    assert read_metrics(copy)["iteration"].tolist() == [0, 1, 2]
+    inv = json.loads((copy / "config.json").read_text())["invocations"]
+    assert [i["start_iteration"] for i in inv] == [0, 2]
+    # a resumed run keeps its network, and a finished run is not silently overwritten
+    r = run_grit("train-teacher", "--resume", str(copy), "--set", "network.actor_hidden_dims=[16]", cwd=tmp)
+    assert r.returncode == 2 and "network.actor_hidden_dims" in r.stderr and "Traceback" not in r.stderr
+    r = train(tmp_path, "--iterations", "2", objects=object_set)
+    assert r.returncode == 2 and "--resume" in r.stderr
+
+
+def test_same_command_again_is_up_to_date(tiny_run, object_set: Path):
+    tmp, run, _ = tiny_run
+    r = train(tmp, "--iterations", "2", "--json", objects=object_set)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["skipped"] is True
+    assert {p.name for p in (run / "checkpoints").iterdir()} == {"model_0.pt", "model_1.pt"}
+
+
+def test_missing_object_set_fails_with_one_sentence(tmp_path: Path, menagerie_root: Path):
+    r = train(tmp_path, "--iterations", "1", objects=tmp_path / "objects" / "nope")
+    assert r.returncode == 2
+    assert "Traceback" not in r.stderr and "nope" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "runs").exists()
+
+
+def test_ctrl_c_saves_a_checkpoint_first(object_set: Path, tmp_path: Path):
+    args = [sys.executable, "-m", "grit_cli", "train-teacher", "--templates", str(TEMPLATES),
+            "--taxonomy", "tripod", "--objects", str(object_set), "--num-envs", "2", "--device", "cpu",
+            "--iterations", "1000", "--out", str(tmp_path), "--name", "sig", *TINY,
+            "--set", "run.save_interval=1000"]  # fmt: skip
+    proc = subprocess.Popen(args, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    first = tmp_path / "sig" / "checkpoints" / "model_0.pt"  # iteration 0 always saves
+    deadline = time.monotonic() + 120
+    while not first.exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "interrupted" in out and "--resume" in err and "Traceback" not in err
+    m = read_manifest(tmp_path / "sig", TEACHER)
+    assert m.extra["status"] == "interrupted"
+    last = int(m.extra["checkpoint"].split("_")[1].split(".")[0])
+    assert (tmp_path / "sig" / m.extra["checkpoint"]).exists() and m.extra["iterations"] == last + 1
+    assert read_metrics(tmp_path / "sig")["iteration"].tolist() == list(range(last + 1))
+
+
+def test_torchrun_two_cpu_processes_on_gloo(object_set: Path, tmp_path: Path):
+    if not torch.distributed.is_available() or not torch.distributed.is_gloo_available():
+        pytest.skip("this torch build has no torch.distributed gloo backend")
+    args = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_port",
+            str(29500 + os.getpid() % 1000), "-m", "grit_cli", "train-teacher", "--templates", str(TEMPLATES),
+            "--taxonomy", "power_sphere,tripod", "--objects", str(object_set), "--num-envs", "4",
+            "--device", "cpu", "--iterations", "2", "--out", str(tmp_path), "--name", "dist", "--json",
+            *TINY]  # fmt: skip
+    r = subprocess.run(args, cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    s = json.loads(r.stdout)  # rank 0 alone prints the summary
+    assert s["world_size"] == 2 and s["env_steps"] == 2 * 4 * STEPS
+    cfg = json.loads((tmp_path / "dist" / "config.json").read_text())
+    assert cfg["options"]["world_size"] == 2 and cfg["options"]["num_envs"] == 4
+    assert len(cfg["invocations"]) == 1  # written once, by rank 0
+    # the normalizer counted both ranks' samples: rsl-rl's all-reduce ran on gloo
+    c = ckpt(tmp_path / "dist", 1)
+    assert c["actor_state_dict"]["obs_normalizer.count"].item() == 2 * 4 * STEPS
+    assert read_metrics(tmp_path / "dist")["env_steps"].tolist() == [4 * STEPS, 2 * 4 * STEPS]
