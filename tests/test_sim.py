@@ -98,7 +98,7 @@ def test_each_world_shows_its_own_object_at_rest(hand, objects, scene):
 
 @pytest.mark.slow
 def test_cpu_and_warp_backends_agree(hand, objects):
-    """The same short rollout, with the fingers closing on an object, on mujoco.batch and MuJoCo Warp (CPU)."""
+    """The same short rollout, fingers closing on an object, on mujoco.batch and MuJoCo Warp (CPU)."""
     pytest.importorskip("mujoco_warp")
     import math
 
