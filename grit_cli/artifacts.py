@@ -117,6 +117,25 @@ TEACHER_METRICS = "metrics.h5"
 TEACHER_CHECKPOINTS = "checkpoints"
 TEACHER_TB = "tb"
 # --- end of teacher runs
+
+# --- evaluations (grit eval -> grit eval --merge/--compare, grit plan --success-table); readers:
+# grit_cli.eval.trials.read_trials, grit_cli.plan.success_table.load_success_table. evals/<run>/
+# <objects>_<mode>[_shard-i-of-n]/ holds trials.h5, summary.json (schema 1: overall success with
+# Wilson 95 % interval, precision, mje, by_category, by_taxonomy, finger_groups, matrix, best_worst,
+# oracle, timing, protocol, policy), tables/*.md|csv, plots/*.png, report.md, success_table.json
+# ({"schema": 1, "success": {slug: {category: rate}}}, modes all and fixed), videos/*.mp4,
+# manifest.json. trials.h5: root attrs = grit contract, objects, categories, taxonomies (slugs),
+# taxonomy_names, feix_ids, finger_groups (JSON lists the index columns point into), run,
+# object_set, mode (all | fixed | plan), headline, protocol (JSON), shard ("i/n" or ""), policy
+# (JSON), n_trials; group trials/ with one (N,) dataset per column, rows in trial-list order:
+# index int64 (position in the unsharded list), object int32, category int16, taxonomy int16,
+# direction int16 (azimuth = direction * 360 / directions), trial int32, seed int64 (of the env
+# generator that drew the initial wrist pose), world int32, success bool, precision float32 (NaN:
+# no contact while holding), mje float32 (NaN: never held), lift_height float32 (m), length int16
+# (control steps), failed bool, azimuth float32 and elevation float32 (commanded, rad).
+EVAL_TRIALS = "trials.h5"
+EVAL_SUMMARY = "summary.json"
+# --- end of evaluations
 KINDS = {k.stage: k for k in (ASSETS, TEMPLATES, TEACHER, STUDENT, EVAL, PLAN)}
 
 # HDF5 files carry the same contract in their root attributes.

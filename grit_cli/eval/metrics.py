@@ -1,0 +1,145 @@
+"""The paper's metrics aggregated over trials: success rate, contact precision, mean joint error.
+
+Per trial the environment measures them (grit_cli/task/env.py): success (lifted at least
+`success_height` and held `success_hold` seconds), precision (intended / all object contacts over
+the holding steps; undefined without contact while holding) and MJE (mean over the holding steps;
+undefined if the object was never held). Here success is averaged over all trials (a diverged
+trial counts as a failure), precision and MJE over the trials where they are defined.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from grit_cli.eval.trials import Trials
+from grit_cli.taxonomy.feix import CATEGORIES
+
+ORACLE_TOP = 3  # the paper's oracle: the best 3 taxonomies of each category, averaged
+
+
+@dataclasses.dataclass(frozen=True)
+class Rates:
+    """Aggregates over a group of trials; rates in 0..1, NaN where no trial defines them."""
+
+    n: int
+    success: float
+    precision: float
+    n_precision: int  # trials that define precision (contact while holding)
+    mje: float
+    n_mje: int  # trials that define MJE (held at some point)
+    failed: int
+    lift_height: float
+
+    @property
+    def ci95(self) -> tuple[float, float]:
+        """Wilson 95 % interval of the success rate."""
+        return wilson(self.success * self.n, self.n)
+
+    def to_json(self) -> dict:
+        d = dataclasses.asdict(self)
+        lo, hi = self.ci95
+        d["success_ci95"] = [lo, hi]
+        return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in d.items()}
+
+
+def wilson(k: float, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval of k successes in n trials."""
+    if n == 0:
+        return (math.nan, math.nan)
+    p = k / n
+    den = 1 + z * z / n
+    mid = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return (max(0.0, mid - half), min(1.0, mid + half))
+
+
+def rates(t: Trials, mask: np.ndarray | None = None) -> Rates:
+    """Success rate over all trials, precision and MJE over the trials that define them."""
+    sel = slice(None) if mask is None else mask
+    s, p, m = t["success"][sel], t["precision"][sel], t["mje"][sel]
+    pm, mm = np.isfinite(p), np.isfinite(m)
+    n = int(s.size)
+    return Rates(
+        n=n,
+        success=float(s.mean()) if n else math.nan,
+        precision=float(p[pm].mean()) if pm.any() else math.nan,
+        n_precision=int(pm.sum()),
+        mje=float(m[mm].mean()) if mm.any() else math.nan,
+        n_mje=int(mm.sum()),
+        failed=int(t["failed"][sel].sum()),
+        lift_height=float(t["lift_height"][sel].mean()) if n else math.nan,
+    )
+
+
+def category_order(t: Trials) -> list[str]:
+    """The paper's categories first (those present), then any others (YCB's 'other') sorted."""
+    present = set(t.label("category")) if len(t) else set()
+    return [c for c in CATEGORIES if c in present] + sorted(present - set(CATEGORIES))
+
+
+def taxonomy_order(t: Trials) -> list[str]:
+    """Taxonomies present, in the library order (Feix id order)."""
+    present = set(t.label("taxonomy")) if len(t) else set()
+    return [s for s in t.names["taxonomies"] if s in present]
+
+
+def by(t: Trials, key: str, order: list[str] | None = None) -> dict[str, Rates]:
+    """Rates per value of `key` (object, category, taxonomy or finger_group)."""
+    labels = t.label(key)
+    if order is None:
+        order = {"category": category_order, "taxonomy": taxonomy_order}.get(
+            key, lambda t: sorted(set(labels))
+        )(t)
+    return {v: rates(t, labels == v) for v in order if (labels == v).any()}
+
+
+def matrix(t: Trials) -> dict[str, dict[str, Rates]]:
+    """taxonomy -> category -> Rates (the paper's Table I)."""
+    tax, cat = t.label("taxonomy"), t.label("category")
+    cats = category_order(t)
+    out = {}
+    for s in taxonomy_order(t):
+        row = {c: rates(t, (tax == s) & (cat == c)) for c in cats}
+        out[s] = {c: r for c, r in row.items() if r.n}
+    return out
+
+
+def best_worst(mx: dict[str, dict[str, Rates]]) -> dict[str, tuple[str, str, float]]:
+    """Per category: (best taxonomy, worst taxonomy, spread best - worst in success rate)."""
+    cats = {c for row in mx.values() for c in row}
+    out = {}
+    for c in sorted(cats):
+        rs = {s: row[c].success for s, row in mx.items() if c in row}
+        best, worst = max(rs, key=rs.get), min(rs, key=rs.get)
+        out[c] = (best, worst, rs[best] - rs[worst])
+    return out
+
+
+@dataclasses.dataclass(frozen=True)
+class Oracle:
+    """The paper's upper bound: per category the mean success of its best `top` taxonomies."""
+
+    per_category: dict[str, float]
+    chosen: dict[str, list[str]]
+    overall: float  # categories weighted by their trials per taxonomy (their share of objects)
+    top: int
+
+
+def oracle(t: Trials, top: int = ORACLE_TOP) -> Oracle | None:
+    """Oracle selection from an `all` run's trials; None if fewer than `top` taxonomies were run."""
+    mx = matrix(t)
+    per, chosen, weight = {}, {}, {}
+    for c in category_order(t):
+        rs = sorted(((row[c].success, s) for s, row in mx.items() if c in row), reverse=True)
+        if len(rs) < top:
+            return None
+        best = rs[:top]
+        per[c] = float(np.mean([r for r, _ in best]))
+        chosen[c] = [s for _, s in best]
+        weight[c] = float(np.mean([mx[s][c].n for _, s in best]))
+    total = sum(weight.values())
+    overall = sum(per[c] * weight[c] for c in per) / total if total else math.nan
+    return Oracle(per, chosen, overall, top)

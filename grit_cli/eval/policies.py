@@ -1,0 +1,226 @@
+"""What `grit eval` runs: a trained policy from a run folder, or a scripted reference controller.
+
+A policy maps the environment's observation TensorDict to actions (W, 7 + D) in [-1, 1]; one with
+memory may also offer `reset(done)` to clear the state of the worlds whose episode ended. A trained
+policy comes with the task config it was trained with (observation blocks, reward formulation,
+timing), and the evaluation must reuse it. Scripted controllers (`scripted:zero`,
+`scripted:reach-close`) need no training: they are floors to compare against and let the protocol
+run before any training has finished.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, Protocol
+
+import torch
+
+from grit_cli.artifacts import MANIFEST_NAME, STUDENT, TEACHER, Manifest
+from grit_cli.config import _apply, to_dict
+from grit_cli.errors import GritError
+from grit_cli.task.config import TaskConfig
+from grit_cli.task.geometry import quat_apply_inverse
+
+
+class Policy(Protocol):
+    def __call__(self, obs: Any) -> torch.Tensor: ...
+
+
+def reset_policy(policy: Any, done: torch.Tensor) -> None:
+    """Clear a recurrent policy's memory in the worlds that start a new episode."""
+    reset = getattr(policy, "reset", None)
+    if callable(reset):
+        reset(done)
+
+
+# ----------------------------------------------------------------------------- scripted controllers
+
+
+class ZeroPolicy:
+    """Zero actions: the hand keeps its initial pose (the environment still lifts the wrist target)."""
+
+    def bind(self, env) -> None:
+        self.env = env
+
+    def __call__(self, obs) -> torch.Tensor:
+        return torch.zeros(self.env.num_envs, self.env.num_actions, device=self.env.device)
+
+
+class ReachClosePolicy:
+    """Move the palm to the object along the current approach, then close the fingers to q_ref.
+
+    A reference controller, not a learned one: it uses the privileged state (object centre, palm
+    distance) and the commanded template, keeps the commanded wrist orientation and lets the
+    environment's lift phase raise the hand.
+    """
+
+    def __init__(
+        self, stop_gap: float = 0.01, reach_steps: int = 40, close_after: int = 25, gain: float = 0.5
+    ):
+        self.stop_gap, self.reach_steps, self.close_after, self.gain = (
+            stop_gap,
+            reach_steps,
+            close_after,
+            gain,
+        )
+
+    def bind(self, env) -> None:
+        self.env = env
+
+    def __call__(self, obs) -> torch.Tensor:
+        env = self.env
+        s, ft, ac = env.state, env.features, env.cfg.action
+        t = env.episode_length_buf
+        a = torch.zeros(env.num_envs, env.num_actions, device=env.device)
+        step = self.gain * ft.x_rel
+        n = step.norm(dim=-1, keepdim=True).clamp_min(1e-9)
+        step = step / n * n.clamp(max=ac.wrist_pos_scale)
+        reach = (ft.d_link[:, env.palm_link] > self.stop_gap) & (t < self.reach_steps)
+        a[:, :3] = quat_apply_inverse(s.wrist_quat, step * reach[:, None].float()) / ac.wrist_pos_scale
+        close = (t >= self.close_after).float()[:, None]
+        a[:, 7:] = close * (env.cmd.q_ref - s.q) / ac.joint_scale
+        return a.clamp(-1.0, 1.0)
+
+
+SCRIPTED = {"zero": ZeroPolicy, "reach-close": ReachClosePolicy}
+SCRIPTED_PREFIX = "scripted:"
+
+
+# ----------------------------------------------------------------------------- loading
+
+
+@dataclasses.dataclass
+class LoadedPolicy:
+    """A policy with the task config, hand and templates it was trained with, and what to call it."""
+
+    policy: Any
+    task: TaskConfig
+    hand: str
+    templates: Path | None  # the run's template folder (None: taxonomies/<hand>/)
+    info: dict[str, Any]  # kind, name, run, formulation, bps, w_mimic, checkpoint
+    hash: str  # content hash of the policy input (the run's outputs), for skip logic
+    trained: tuple[str, ...] = ()  # template slugs the policy was trained on (empty: scripted)
+
+
+def task_config_of(cfg: Any, where: str) -> TaskConfig:
+    """The TaskConfig inside a run's resolved config (a PolicyInfo, a TeacherConfig or their dict form)."""
+    if isinstance(cfg, TaskConfig):
+        return cfg
+    if isinstance(cfg, Mapping):
+        if isinstance(cfg.get("task"), Mapping):
+            return _apply(TaskConfig(), cfg["task"], where)
+        if isinstance(cfg.get("config"), Mapping):
+            return task_config_of(cfg["config"], where)
+    else:
+        for attr in ("task", "config"):
+            inner = getattr(cfg, attr, None)
+            if inner is not None:
+                return task_config_of(inner, where)
+    raise GritError(f"{where} holds no task config: rerun grit train-teacher")
+
+
+def describe(kind: str, name: str, run: str, task: TaskConfig, **extra: Any) -> dict[str, Any]:
+    """The policy's identity as summaries and comparison tables show it."""
+    r = task.reward
+    info = {
+        "kind": kind,
+        "name": name,
+        "run": run,
+        "formulation": r.formulation,
+        "bps": task.obs.bps,
+        "w_mimic": r.w_mimic,
+        "task": to_dict(task),
+    }
+    info.update(extra)
+    return info
+
+
+def label(info: Mapping[str, Any]) -> str:
+    """A short name for tables: run name, reward formulation and the ablations that differ from GRIT."""
+    if info.get("kind") == "scripted":
+        return str(info.get("name"))
+    bits = [str(info.get("formulation", "?"))]
+    if info.get("bps") is False:
+        bits.append("no BPS")
+    if info.get("formulation") == "naive-sum":
+        bits.append(f"w_mimic={info.get('w_mimic')}")
+    return f"{info.get('name', '?')} ({', '.join(bits)})"
+
+
+def _run_manifest(run: Path) -> Manifest:
+    from grit_cli.artifacts import read_manifest
+
+    m = run / MANIFEST_NAME
+    kind = TEACHER
+    if m.exists():
+        try:
+            if json.loads(m.read_text()).get("artifact") == STUDENT.stage:
+                kind = STUDENT
+        except (json.JSONDecodeError, UnicodeDecodeError):
+            pass
+    return read_manifest(run, kind)
+
+
+def _run_options(run: Path) -> dict[str, Any]:
+    try:
+        data = json.loads((run / "config.json").read_text())
+    except (OSError, json.JSONDecodeError, UnicodeDecodeError):
+        return {}
+    opts = data.get("options") if isinstance(data, dict) else None
+    return opts if isinstance(opts, dict) else {}
+
+
+def load_eval_policy(spec: str, device: str | torch.device) -> LoadedPolicy:
+    """A run folder (teacher or student) or `scripted:<name>`; GritError naming the fix otherwise."""
+    from grit_cli.artifacts import hash_artifact, sha256_json
+
+    if spec.startswith(SCRIPTED_PREFIX):
+        name = spec[len(SCRIPTED_PREFIX) :]
+        if name not in SCRIPTED:
+            raise GritError(f"unknown scripted policy '{name}': use one of {', '.join(SCRIPTED)}")
+        task = TaskConfig()
+        return LoadedPolicy(
+            SCRIPTED[name](),
+            task,
+            "shadow_hand",
+            None,
+            describe("scripted", spec, spec, task),
+            sha256_json(spec),
+        )
+    from grit_cli.rl.run_dir import resolve_run_path
+
+    run = resolve_run_path(spec)
+    if not run.exists():
+        raise GritError(
+            f"policy run {run} does not exist: train one with grit train-teacher, check the path, "
+            f"or evaluate a scripted controller ({', '.join(SCRIPTED_PREFIX + k for k in SCRIPTED)})"
+        )
+    manifest = _run_manifest(run)
+    try:
+        from grit_cli.rl.policy import load_policy
+    except ImportError as e:
+        raise GritError(f"this grit cannot load trained policies yet ({e}): update grit") from None
+    policy, info = load_policy(run, device)
+    task = task_config_of(info, str(run / "config.json"))
+    opts = dict(getattr(info, "options", None) or _run_options(run))
+    templates = opts.get("templates")
+    trained = tuple(getattr(info, "templates", ()) or ())
+    extra = {
+        "checkpoint": str(getattr(info, "checkpoint", "")),
+        "iterations": getattr(info, "iterations", None),
+        "env_steps": getattr(info, "env_steps", None),
+        "trained_templates": list(trained),
+        "trained_objects": str(opts.get("objects", "")),
+    }
+    return LoadedPolicy(
+        policy=policy,
+        task=task,
+        hand=str(opts.get("hand") or "shadow_hand"),
+        templates=Path(templates) if templates else None,
+        info=describe(manifest.artifact, run.name, str(run), task, **extra),
+        hash=hash_artifact(run),
+        trained=trained,
+    )

@@ -1,0 +1,222 @@
+"""The paper's evaluation protocol (Sec. "Evaluating Generalization to Novel Objects", Fig. 3).
+
+Per object and taxonomy: the wrist approaches from `directions` azimuths 360/directions degrees
+apart at one elevation, the object's pose fixed; each direction is tried `trials` times from
+initial wrist positions the environment randomizes (standoff and position noise). A trial is
+(object, taxonomy, direction, trial); the full list is in a canonical order, so `--shard i/n`
+splits it deterministically into contiguous blocks.
+
+Trials run on all worlds at once. World w shows object w % nobject, so each object's trials are
+dealt (in a seeded random order, which mixes taxonomies and directions in every round) to the
+worlds showing it; a world starts its next trial when its episode ends. The trial's taxonomy and
+approach go into `env.forced` before the reset that starts it, and its measurements come from
+`env.last_episode` in the step where it ends.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable, Sequence
+
+import numpy as np
+import torch
+
+from grit_cli.eval.policies import reset_policy
+from grit_cli.eval.trials import empty_columns
+from grit_cli.task.env import EPISODE_KEYS
+
+
+@dataclasses.dataclass(frozen=True)
+class ProtocolConfig:
+    """How many trials, from where; what the environment randomizes is the run's task config."""
+
+    directions: int = 8
+    """Approach directions around the object, 360/directions degrees apart (the paper: 8, 45 degrees)."""
+    trials: int = 30
+    """Trials per direction, each from a randomized initial wrist position (the paper: 30)."""
+    elevation_deg: float = 30.0
+    """Approach elevation above the table plane, the same for every trial (degrees)."""
+    object_yaw_deg: float = 0.0
+    """Object yaw about the table normal, the same for every trial: the object pose is fixed."""
+    seed: int = 0
+    """Seed of the environment generator (initial wrist positions) and of the trial order; shard i adds i."""
+    warmup_steps: int = 2
+    """Environment steps before the protocol starts (compilation, graph capture), discarded and untimed."""
+    max_envs_cpu: int = 32
+    """Most worlds on the cpu backend when --num-envs is not given."""
+    max_envs_gpu: int = 16384
+    """Most worlds on the warp backend when --num-envs is not given."""
+
+
+def make_trials(taxonomies: Sequence[Sequence[int]], cfg: ProtocolConfig) -> dict[str, np.ndarray]:
+    """The full trial list: for object o, every taxonomy index of taxonomies[o] x direction x trial."""
+    rows = []
+    for o, taxes in enumerate(taxonomies):
+        for k in taxes:
+            d, t = np.meshgrid(np.arange(cfg.directions), np.arange(cfg.trials), indexing="ij")
+            rows.append(np.stack([np.full(d.size, o), np.full(d.size, k), d.ravel(), t.ravel()], 1))
+    a = np.concatenate(rows) if rows else np.zeros((0, 4), np.int64)
+    return {
+        "object": a[:, 0],
+        "taxonomy": a[:, 1],
+        "direction": a[:, 2],
+        "trial": a[:, 3],
+        "index": np.arange(len(a)),
+    }
+
+
+def parse_shard(text: str) -> tuple[int, int]:
+    """'i/n' -> (i, n) with 0 <= i < n; ValueError otherwise."""
+    i, n = (int(x) for x in text.split("/"))
+    if not (n >= 1 and 0 <= i < n):
+        raise ValueError(text)
+    return i, n
+
+
+def shard(trials: dict[str, np.ndarray], i: int, n: int) -> dict[str, np.ndarray]:
+    """Contiguous block i of n of the canonical trial list (block sizes differ by at most one)."""
+    N = len(trials["index"])
+    lo, hi = (N * i) // n, (N * (i + 1)) // n
+    return {k: v[lo:hi] for k, v in trials.items()}
+
+
+def deal(objects: np.ndarray, world_object: np.ndarray, seed: int) -> np.ndarray:
+    """Queue (W, R) of trial rows per world (-1: none), each object's rows shuffled over its worlds."""
+    W = len(world_object)
+    rng = np.random.default_rng(seed)
+    per_world: list[list[int]] = [[] for _ in range(W)]
+    for o in np.unique(objects):
+        worlds = np.flatnonzero(world_object == o)
+        if len(worlds) == 0:
+            raise ValueError(f"no world shows object {o}")
+        rows = rng.permutation(np.flatnonzero(objects == o))
+        for k, r in enumerate(rows):
+            per_world[worlds[k % len(worlds)]].append(int(r))
+    R = max((len(q) for q in per_world), default=0)
+    queue = np.full((W, R), -1, np.int64)
+    for w, q in enumerate(per_world):
+        queue[w, : len(q)] = q
+    return queue
+
+
+def world_count(nobject: int, ntrials: int, cap: int) -> int:
+    """Worlds for a run: at most `cap` (never fewer than one per object), a multiple of nobject."""
+    want = max(min(ntrials, cap), nobject)
+    return int(math.ceil(want / nobject) * nobject)
+
+
+@dataclasses.dataclass
+class ProtocolResult:
+    columns: dict[str, np.ndarray]  # empty_columns() filled for the trials given
+    seconds: float  # wall time of the protocol loop (after warm-up)
+    env_steps: int  # environment steps (each steps every world)
+    num_envs: int
+
+
+def run_protocol(
+    env,
+    policy,
+    trials: dict[str, np.ndarray],
+    cfg: ProtocolConfig,
+    seed: int,
+    progress: Callable[[int], None] | None = None,
+    recorder=None,
+    check_every: int = 10,
+) -> ProtocolResult:
+    """Run `trials` (columns object, taxonomy (template index), direction, trial, index) on `env`."""
+    dev, W = env.device, env.num_envs
+    N = len(trials["index"])
+    if hasattr(policy, "bind"):
+        policy.bind(env)
+    queue = deal(trials["object"], env.world_object.cpu().numpy(), seed)
+    R = queue.shape[1]
+    queue = torch.as_tensor(np.pad(queue, ((0, 0), (0, 2)), constant_values=-1), device=dev)
+    tax_of = torch.as_tensor(trials["taxonomy"], dtype=torch.long, device=dev)
+    az_of = torch.as_tensor(
+        trials["direction"] * (2 * math.pi / cfg.directions), dtype=torch.float32, device=dev
+    )
+    worlds = torch.arange(W, device=dev)
+    el = torch.full((W,), math.radians(cfg.elevation_deg), device=dev)
+    yaw = torch.full((W,), math.radians(cfg.object_yaw_deg), device=dev)
+
+    def force(rows: torch.Tensor) -> None:
+        safe = rows.clamp_min(0)  # idle worlds (row -1) repeat a valid command; their results are dropped
+        env.forced = {"tax": tax_of[safe], "azimuth": az_of[safe], "elevation": el, "yaw": yaw}
+
+    cur = queue[:, 0].clone()
+    force(cur)
+    zero = torch.zeros(W, env.num_actions, device=dev)
+    for _ in range(cfg.warmup_steps):
+        env.step(zero)
+    everything = torch.ones(W, dtype=torch.bool, device=dev)
+    env.reset(everything)
+    env.sim.kinematics()
+    env.state, env.features = env._observe()
+    reset_policy(policy, everything)
+    # measurements of trial row r land in results[r]; row N is where idle worlds write
+    results = torch.full((N + 1, len(EPISODE_KEYS)), math.nan, device=dev)
+    started = torch.zeros((N + 1, 4), device=dev)  # world, commanded tax, azimuth, elevation
+
+    def mark_started(mask: torch.Tensor) -> None:
+        rows = torch.where(mask & (cur >= 0), cur, N)
+        info = torch.stack((worlds.float(), env.cmd.tax.float(), env.cmd.azimuth, env.cmd.elevation), -1)
+        started[rows] = info
+
+    mark_started(everything)
+    if recorder is not None:
+        recorder.begin(cur)
+    ptr = torch.zeros(W, dtype=torch.long, device=dev)
+    nxt = queue[:, 1].clone()
+    force(nxt)
+    obs = env.get_observations()
+    max_steps = (R + 1) * env.max_episode_length + check_every
+    done_total, steps = 0, 0
+    t0 = time.perf_counter()
+    while True:
+        if recorder is not None:
+            recorder.capture(env)
+        with torch.no_grad():
+            actions = policy(obs)
+        obs, _, done, _ = env.step(actions)
+        d = done.bool()
+        reset_policy(policy, d)
+        if recorder is not None:
+            recorder.finish(d)
+        rows = torch.where(d & (cur >= 0), cur, N)
+        results[rows] = torch.stack([env.last_episode[k] for k in EPISODE_KEYS], -1)
+        # the worlds that ended were reset by the step into their next trial (forced = nxt)
+        ptr += d.long()
+        cur = torch.where(d, nxt, cur)
+        mark_started(d)
+        nxt = queue[worlds, (ptr + 1).clamp(max=R + 1)]
+        force(nxt)
+        steps += 1
+        if steps % check_every == 0:
+            remaining = int((cur >= 0).sum())
+            finished = int(torch.isfinite(results[:N, 0]).sum())
+            if progress is not None:
+                progress(finished - done_total)
+            done_total = finished
+            if remaining == 0:
+                break
+            if steps > max_steps:
+                raise RuntimeError(f"protocol did not finish in {max_steps} steps ({remaining} worlds busy)")
+    seconds = time.perf_counter() - t0
+    cols = empty_columns(N)
+    for k in ("object", "taxonomy", "direction", "trial", "index"):
+        cols[k] = trials[k]
+    res = results[:N].cpu().numpy()
+    for j, k in enumerate(EPISODE_KEYS):
+        cols[k] = res[:, j]
+    st = started[:N].cpu().numpy()
+    cols["world"], cols["azimuth"], cols["elevation"] = st[:, 0], st[:, 2], st[:, 3]
+    cols["seed"] = np.full(N, seed)
+    bad = np.flatnonzero(st[:, 1].round() != trials["taxonomy"])
+    if len(bad):
+        raise RuntimeError(
+            f"trial {int(trials['index'][bad[0]])} ran taxonomy {st[bad[0], 1]:.0f}, "
+            f"not {trials['taxonomy'][bad[0]]}"
+        )
+    return ProtocolResult(cols, seconds, steps, W)
