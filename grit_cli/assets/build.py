@@ -34,7 +34,7 @@ from grit_cli.config import to_dict
 from grit_cli.errors import GritError, WorkFailed
 
 # Bump when the per-object pipeline changes what it produces, to invalidate every cache entry.
-PIPELINE_VERSION = 1
+PIPELINE_VERSION = 5
 
 
 def object_options(opts: AssetsOptions) -> ObjectOptions:

@@ -49,8 +49,9 @@ def convex_hull(points: np.ndarray, max_vertices: int) -> Hull | None:
     """Outward-oriented convex hull with at most `max_vertices` vertices; None if degenerate.
 
     A hull over the budget is simplified (quadric decimation, then farthest points if needed) and
-    scaled about its centroid back to its full volume: vertices of a reduced hull lie on the
-    original, so without the rescale every reduction would shave volume (11% for a sphere at 64).
+    pushed out along its vertex normals back to its full volume: vertices of a reduced hull lie
+    on the original, so every reduction would otherwise shave volume (11% for a sphere at 64).
+    An offset, unlike a scale about the centroid, does not lengthen elongated hulls.
     """
     pts = np.unique(np.asarray(points, np.float64), axis=0)
     if len(pts) < 4:
@@ -72,9 +73,11 @@ def convex_hull(points: np.ndarray, max_vertices: int) -> Hull | None:
         or hull_width(m.vertices, m.face_normals) < MIN_HULL_WIDTH
     ):
         return None
-    if m.volume < full_volume:
-        c = m.center_mass
-        m.vertices = c + (m.vertices - c) * (full_volume / m.volume) ** (1.0 / 3.0)
+    for _ in range(3):  # push the reduced hull out along its vertex normals to the full volume
+        missing = full_volume - m.volume
+        if missing <= 1e-3 * full_volume:
+            break
+        m = trimesh.convex.convex_hull(m.vertices + (missing / m.area) * m.vertex_normals)
     return np.asarray(m.vertices, np.float64), np.asarray(m.faces, np.int64)
 
 
@@ -87,7 +90,10 @@ def _reduce(pts: np.ndarray, max_vertices: int) -> np.ndarray | None:
     v, f = fast_simplification.simplify(
         m.vertices.astype(np.float32), m.faces.astype(np.int64), target_reduction=1.0 - target / len(m.faces)
     )
-    cand = np.unique(np.asarray(v, np.float64), axis=0)
+    # quadric-optimal positions can overshoot at sharp tips: keep the nearest original vertices
+    from scipy.spatial import cKDTree
+
+    cand = pts[np.unique(cKDTree(pts).query(np.asarray(v, np.float64))[1])]
     try:
         cand = cand[ConvexHull(cand).vertices]
     except QhullError:

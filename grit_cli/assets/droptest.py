@@ -1,8 +1,11 @@
 """Physical checks of an asset in MuJoCo: it compiles, and dropped on a table it comes to rest.
 
 The drop starts 1 cm above the resting height in the canonical orientation and runs 2 s of
-simulation. The object passes when its final speed is about zero and its lowest hull vertex has
-not sunk into the table by more than contact softness allows.
+simulation (MuJoCo defaults: 2 ms steps, Euler, pyramidal cones). The object passes when over the
+last 0.5 s it moved less than 1 mm/s on average and turned less than 1 degree, and its lowest hull
+vertex has not sunk into the table by more than contact softness allows. Speeds are judged over
+that window rather than at the last step because light objects (the 5 g YCB dice) keep a
+micro-rocking contact limit cycle of a few micrometers at rest.
 """
 
 from __future__ import annotations
@@ -15,15 +18,18 @@ from grit_cli.assets.mesh import ObjectError
 
 DROP_HEIGHT = 0.01  # m above the resting height
 DURATION = 2.0  # s
-MAX_SPEED = 0.01  # m/s at the end of the drop
-MAX_ANGULAR_SPEED = 0.1  # rad/s
+WINDOW = 0.5  # s at the end over which motion is measured
+MAX_SPEED = 0.001  # m/s, mean over the window
+MAX_TURN_DEG = 1.0  # rotation over the window
 MAX_SINK = 0.002  # m below the table top
 
 
 @dataclasses.dataclass
 class DropResult:
-    speed: float  # m/s, final linear speed of the COM
-    angular_speed: float  # rad/s
+    speed: float  # m/s, mean speed of the COM over the last WINDOW seconds
+    turn_deg: float  # rotation over the last WINDOW seconds
+    final_speed: float  # m/s, at the last step
+    final_angular_speed: float  # rad/s, at the last step
     sink: float  # m, depth of the lowest hull vertex below the table top (negative: above)
     tilt_deg: float  # angle of the object's z axis from the vertical
     settled: bool
@@ -31,7 +37,9 @@ class DropResult:
     def as_dict(self) -> dict:
         return {
             "drop_speed": self.speed,
-            "drop_angular_speed": self.angular_speed,
+            "drop_turn_deg": self.turn_deg,
+            "drop_final_speed": self.final_speed,
+            "drop_final_angular_speed": self.final_angular_speed,
             "drop_sink_mm": 1e3 * self.sink,
             "drop_tilt_deg": self.tilt_deg,
             "drop_settled": self.settled,
@@ -62,7 +70,11 @@ def drop_test(asset, duration: float = DURATION) -> DropResult:
     data.qpos[2] = asset.rest_height + DROP_HEIGHT
     mujoco.mj_forward(model, data)
     steps = int(round(duration / model.opt.timestep))
-    for _ in range(steps):
+    window = int(round(WINDOW / model.opt.timestep))
+    for _ in range(steps - window):
+        mujoco.mj_step(model, data)
+    pos0, quat0 = data.qpos[:3].copy(), data.qpos[3:7].copy()
+    for _ in range(window):
         mujoco.mj_step(model, data)
     if not np.isfinite(data.qpos).all():
         raise ObjectError("the object's simulation diverged in the drop test (NaN state)")
@@ -71,13 +83,18 @@ def drop_test(asset, duration: float = DURATION) -> DropResult:
     world = verts @ data.xmat[body].reshape(3, 3).T + data.xpos[body]
     up = data.xmat[body].reshape(3, 3)[:, 2]  # yaw does not count: a level object may spin about z
     tilt = float(np.degrees(np.arccos(np.clip(up[2], -1.0, 1.0))))
-    speed = float(np.linalg.norm(data.qvel[:3]))
-    ang = float(np.linalg.norm(data.qvel[3:6]))
+    speed = float(np.linalg.norm(data.qpos[:3] - pos0)) / WINDOW
+    dq = abs(float(np.dot(quat0, data.qpos[3:7]))) / float(
+        np.linalg.norm(quat0) * np.linalg.norm(data.qpos[3:7])
+    )
+    turn = float(np.degrees(2.0 * np.arccos(min(1.0, dq))))
     sink = float(-world[:, 2].min())
     return DropResult(
         speed=speed,
-        angular_speed=ang,
+        turn_deg=turn,
+        final_speed=float(np.linalg.norm(data.qvel[:3])),
+        final_angular_speed=float(np.linalg.norm(data.qvel[3:6])),
         sink=sink,
         tilt_deg=tilt,
-        settled=speed < MAX_SPEED and ang < MAX_ANGULAR_SPEED and sink < MAX_SINK,
+        settled=speed < MAX_SPEED and turn < MAX_TURN_DEG and sink < MAX_SINK,
     )

@@ -103,10 +103,11 @@ def check_volume(mesh: trimesh.Trimesh) -> None:
 
 
 def to_meters(mesh: trimesh.Trimesh, units: str) -> tuple[trimesh.Trimesh, float]:
-    """Scale to meters; 'auto' keeps meters unless the largest extent exceeds 2 (then cm or mm)."""
+    """Scale to meters. 'auto' keeps meters up to a 2 m extent, reads 2-10 as cm and more as mm
+    (graspable objects are 1.5-30 cm; CAD exports are mostly mm); set units to be sure."""
     if units == "auto":
         ext = float(mesh.extents.max())
-        scale = 1.0 if ext <= 2.0 else (0.01 if ext <= 60.0 else 0.001)
+        scale = 1.0 if ext <= 2.0 else (0.01 if ext <= 10.0 else 0.001)
     elif units in UNITS:
         scale = UNITS[units]
     else:
@@ -139,9 +140,7 @@ def solidify(
     pad = offset + 2.0 * pitch
     lo = mesh.bounds[0] - pad
     n = np.ceil((mesh.bounds[1] + pad - lo) / pitch).astype(int) + 1
-    axes = [lo[i] + pitch * np.arange(n[i]) for i in range(3)]
-    pts = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-    sdf = MeshQuery(mesh.vertices, mesh.faces).signed_distance(pts).reshape(n).astype(np.float64)
+    sdf = narrow_band_sdf(MeshQuery(mesh.vertices, mesh.faces), lo, pitch, n, offset)
     volume_inside = float((sdf < 0).sum()) * pitch**3
     v, f = mcubes.marching_cubes(offset - sdf, 0.0)  # mcubes keeps values above the level inside
     if len(f) == 0:
@@ -156,6 +155,39 @@ def solidify(
     man = _drop_specks(man)
     result = _simplify(man, target_faces, pitch)
     return Solid(mesh=result, pitch=pitch, offset=offset, volume_inside=volume_inside)
+
+
+def narrow_band_sdf(query: MeshQuery, lo: np.ndarray, pitch: float, n: np.ndarray, level: float, k: int = 4):
+    """Signed distance on a node grid, exact wherever marching cubes at `level` can need it.
+
+    It is first computed on a grid `k` times coarser. A fine node is queried exactly when it may
+    be within 1.5 cells of the surface (the unsigned distance is 1-Lipschitz) or when the signs
+    of its coarse cell's corners differ: with holes, the inside/outside boundary (the winding
+    number's 1/2 level, which caps the holes) also runs where no triangle is near. Elsewhere the
+    node keeps its nearest coarse value, whose sign is then that of every corner.
+    """
+    nc = (n - 1) // k + 2
+    coarse = np.stack(
+        np.meshgrid(*[lo[i] + k * pitch * np.arange(nc[i]) for i in range(3)], indexing="ij"), -1
+    )
+    s_c = query.signed_distance(coarse.reshape(-1, 3)).reshape(nc).astype(np.float64)
+    neg = s_c < 0
+    mixed = np.zeros(nc - 1, bool)
+    for dx in (0, 1):
+        for dy in (0, 1):
+            for dz in (0, 1):
+                corner = neg[dx : nc[0] - 1 + dx, dy : nc[1] - 1 + dy, dz : nc[2] - 1 + dz]
+                mixed |= corner != neg[:-1, :-1, :-1]
+    idx = [np.arange(n[i]) for i in range(3)]
+    near = [np.rint(i / k).astype(np.int64) for i in idx]
+    cell = [np.minimum(i // k, nc[j] - 2) for j, i in enumerate(idx)]
+    sdf = s_c[np.ix_(*near)]
+    off = [pitch * np.abs(idx[i] - k * near[i]) for i in range(3)]
+    delta = np.sqrt(off[0][:, None, None] ** 2 + off[1][None, :, None] ** 2 + off[2][None, None, :] ** 2)
+    band = (np.abs(sdf) - delta <= abs(level) + 1.5 * pitch) | mixed[np.ix_(*cell)]
+    pts = np.stack(np.nonzero(band), axis=1) * pitch + lo
+    sdf[band] = query.signed_distance(pts)
+    return sdf
 
 
 def _simplify(man, target_faces: int, pitch: float) -> trimesh.Trimesh:

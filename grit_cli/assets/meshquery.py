@@ -57,14 +57,28 @@ def _warp():
             out_sign[i] = 1.0
             out_face[i] = -1
 
-    return wp, closest_kernel
+    @wp.kernel
+    def nearest_kernel(
+        mesh: wp.uint64,
+        points: wp.array(dtype=wp.vec3),
+        max_dist: float,
+        out_point: wp.array(dtype=wp.vec3),
+    ):
+        i = wp.tid()
+        q = wp.mesh_query_point_no_sign(mesh, points[i], max_dist)
+        if q.result:
+            out_point[i] = wp.mesh_eval_position(mesh, q.face, q.u, q.v)
+        else:
+            out_point[i] = points[i]
+
+    return wp, closest_kernel, nearest_kernel
 
 
 class MeshQuery:
     """A BVH over one triangle mesh: closest surface points, unsigned and signed distances."""
 
     def __init__(self, vertices: np.ndarray, faces: np.ndarray):
-        wp, self._kernel = _warp()
+        wp, self._kernel, self._nearest = _warp()
         self._wp = wp
         self.vertices = np.ascontiguousarray(vertices, dtype=np.float32)
         self.faces = np.ascontiguousarray(faces, dtype=np.int32)
@@ -92,10 +106,18 @@ class MeshQuery:
             face[s : s + chunk] = o_f.numpy()
         return cp, sign, face
 
-    def closest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Closest surface points (N,3) and unsigned distances (N,)."""
-        cp, _, _ = self.query(points)
-        return cp, np.linalg.norm(cp - np.asarray(points, np.float32).reshape(-1, 3), axis=1)
+    def closest(self, points: np.ndarray, chunk: int = 1 << 21) -> tuple[np.ndarray, np.ndarray]:
+        """Closest surface points (N,3) and unsigned distances (N,); no inside test, so cheaper."""
+        wp = self._wp
+        pts = np.ascontiguousarray(points, dtype=np.float32).reshape(-1, 3)
+        cp = np.empty_like(pts)
+        for s in range(0, len(pts), chunk):
+            p = wp.array(pts[s : s + chunk], dtype=wp.vec3, device="cpu")
+            out = wp.empty_like(p)
+            wp.launch(self._nearest, dim=len(p), inputs=[self._mesh.id, p, 1.0e6, out], device="cpu")
+            wp.synchronize()
+            cp[s : s + chunk] = out.numpy()
+        return cp, np.linalg.norm(cp - pts, axis=1)
 
     def signed_distance(self, points: np.ndarray) -> np.ndarray:
         """Signed distance (N,), negative inside (winding number > 1/2)."""

@@ -15,15 +15,15 @@ from typing import Literal
 class CoacdOptions:
     """CoACD parameters (defaults chosen by measurement on the 30 YCB scans; see BENCHMARKS.md)."""
 
-    threshold: float = 0.05
+    threshold: float = 0.08
     """Concavity threshold: lower gives more, tighter hulls and a slower run."""
-    max_convex_hull: int = 32
+    max_convex_hull: int = 24
     """Upper bound on hulls per object after merging (-1: no bound)."""
     resolution: int = 2000
     """Surface samples CoACD uses to measure concavity."""
-    mcts_iterations: int = 100
+    mcts_iterations: int = 60
     """Monte Carlo tree search iterations per cut."""
-    mcts_nodes: int = 20
+    mcts_nodes: int = 15
     """Child nodes per search node."""
     mcts_max_depth: int = 3
     """Search depth (cuts looked ahead)."""

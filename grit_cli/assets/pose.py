@@ -39,6 +39,21 @@ def settle_direction(points: np.ndarray, start=(0.0, 0.0, -1.0), step_deg: float
             d, h = cands[i] / np.linalg.norm(cands[i]), float(hs[i])
         else:
             step *= 0.5
+    return _snap_to_face(points, d)
+
+
+def _snap_to_face(points: np.ndarray, d: np.ndarray, max_deg: float = 1.0) -> np.ndarray:
+    """Snap to the hull facet the object stands on, so that a flat base ends up exactly level."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        hull = ConvexHull(points)
+    except QhullError:
+        return d
+    normals = hull.equations[:, :3]
+    best = int(np.argmax(normals @ d))
+    if normals[best] @ d > np.cos(np.radians(max_deg)):
+        return normals[best] / np.linalg.norm(normals[best])
     return d
 
 
