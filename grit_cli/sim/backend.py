@@ -115,6 +115,11 @@ class Backend(abc.ABC):
         """Recompute position-level fields (poses, sites, actuator lengths) at the current state."""
 
     @abc.abstractmethod
+    def rays(self, pnt: torch.Tensor, vec: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Cast rays (W, R, 3) from pnt along unit vec against every geom at the current kinematics:
+        distance (W, R) (-1 for a miss) and the geom hit (W, R) (-1 for a miss)."""
+
+    @abc.abstractmethod
     def failed(self) -> torch.Tensor:
         """Worlds whose last step raised, overflowed a buffer or diverged: (nworld,) bool; then clears it."""
 

@@ -68,6 +68,10 @@ class CpuBackend(Backend):
         except mujoco.batch.SimulationError as e:
             self._failed[np.asarray(e.ids)] = True
 
+    def rays(self, pnt: torch.Tensor, vec: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        dist, geom = self.batch.ray(pnt.double().numpy(), vec.double().numpy())
+        return torch.from_numpy(np.asarray(dist, np.float32)), torch.from_numpy(np.asarray(geom, np.int64))
+
     def failed(self) -> torch.Tensor:
         out = torch.from_numpy(self._failed.copy())
         self._failed[:] = False

@@ -121,6 +121,30 @@ class WarpBackend(Backend):
             self.mjw.tendon(self.m, self.d)
             self.mjw.transmission(self.m, self.d)
 
+    def rays(self, pnt: torch.Tensor, vec: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        wp = self.wp
+        W, R = pnt.shape[:2]
+        if getattr(self, "_ray_shape", None) != (W, R):  # buffers reused between calls
+            self._ray_shape = (W, R)
+            self._ray = {
+                "pnt": wp.zeros((W, R), dtype=wp.vec3, device=self.wp_device),
+                "vec": wp.zeros((W, R), dtype=wp.vec3, device=self.wp_device),
+                "dist": wp.zeros((W, R), dtype=float, device=self.wp_device),
+                "geom": wp.zeros((W, R), dtype=int, device=self.wp_device),
+                "normal": wp.zeros((W, R), dtype=wp.vec3, device=self.wp_device),
+                "exclude": wp.full(R, -1, dtype=int, device=self.wp_device),
+            }
+            from mujoco_warp._src.types import vec6f
+
+            self._groups = vec6f(-1.0, -1.0, -1.0, -1.0, -1.0, -1.0)  # every geom group
+        r = self._ray
+        wp.to_torch(r["pnt"]).copy_(pnt)
+        wp.to_torch(r["vec"]).copy_(vec)
+        with self._scope():
+            self.mjw.rays(self.m, self.d, r["pnt"], r["vec"], self._groups, True,
+                          r["exclude"], r["dist"], r["geom"], r["normal"])  # fmt: skip
+        return wp.to_torch(r["dist"]).clone(), wp.to_torch(r["geom"]).long()
+
     def failed(self) -> torch.Tensor:
         ov = self.wp.to_torch(self.d.overflow)
         out = (ov & self._buffer_overflow) != 0

@@ -108,8 +108,11 @@ class GraspEnv:
         backend: str = "cpu",
         device: str = "cpu",
         seed: int = 0,
+        obs_groups: dict | None = None,
     ):
         self.cfg = cfg or TaskConfig()
+        # extra observation groups: name -> fn(env, state, features) -> (W, n), e.g. the student's
+        self.obs_groups = dict(obs_groups or {})
         self.hand = hand
         self.objects = list(objects)
         self.scene = build_scene(hand, self.objects, self.cfg.physics)
@@ -282,7 +285,9 @@ class GraspEnv:
         t = self.episode_length_buf.float() / self.max_episode_length
         lifted = (s.obj_table - self.obj_rest)[:, None]
         critic = torch.cat((policy, t[:, None], lifted, self._success.float()[:, None]), dim=-1)
-        return TensorDict({"policy": policy, "critic": critic}, batch_size=[self.num_envs])
+        groups = {"policy": policy, "critic": critic}
+        groups.update({name: fn(self, s, ft) for name, fn in self.obs_groups.items()})
+        return TensorDict(groups, batch_size=[self.num_envs])
 
     def step(self, actions: torch.Tensor):
         cfg, ep = self.cfg, self.cfg.episode
