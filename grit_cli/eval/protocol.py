@@ -102,9 +102,11 @@ def deal(objects: np.ndarray, world_object: np.ndarray, seed: int) -> np.ndarray
 
 
 def world_count(nobject: int, ntrials: int, cap: int) -> int:
-    """Worlds for a run: at most `cap` (never fewer than one per object), a multiple of nobject."""
-    want = max(min(ntrials, cap), nobject)
-    return int(math.ceil(want / nobject) * nobject)
+    """Worlds for a run: a multiple of nobject, every trial at once if `cap` allows, never under nobject."""
+    w = math.ceil(min(ntrials, cap) / nobject) * nobject
+    if w > cap:
+        w = (cap // nobject) * nobject
+    return max(w, nobject)
 
 
 @dataclasses.dataclass
@@ -211,7 +213,7 @@ def run_protocol(
     for j, k in enumerate(EPISODE_KEYS):
         cols[k] = res[:, j]
     st = started[:N].cpu().numpy()
-    cols["world"], cols["azimuth"], cols["elevation"] = st[:, 0], st[:, 2], st[:, 3]
+    cols["world"], cols["azimuth"], cols["elevation"] = st[:, 0].round().astype(np.int32), st[:, 2], st[:, 3]
     cols["seed"] = np.full(N, seed)
     bad = np.flatnonzero(st[:, 1].round() != trials["taxonomy"])
     if len(bad):

@@ -230,6 +230,9 @@ def run_eval(opts: EvalOptions) -> dict[str, Any]:
             )
         library = [t for t in library if t.slug in set(policy.trained)]
     used, per_object = _taxonomies(opts, mode, library, names)
+    untrained = [t.slug for t in used if policy.trained and t.slug not in policy.trained]
+    if untrained:
+        console.warn(f"{opts.run} was not trained on {', '.join(untrained)}: evaluating them anyway")
     full = make_trials(per_object, pc)
     trials = shard(full, shard_i, shard_n) if opts.shard else full
     if len(trials["index"]) == 0:

@@ -38,7 +38,6 @@ COLUMNS: dict[str, Any] = {
     "elevation": np.float32,  # commanded approach elevation (rad)
 }
 NAME_LISTS = ("objects", "categories", "taxonomies", "taxonomy_names", "feix_ids", "finger_groups")
-SORT_KEYS = ("object", "taxonomy", "direction", "trial")
 
 
 @dataclasses.dataclass
@@ -75,8 +74,8 @@ class Trials:
         return np.asarray(self.names[lists[key]], dtype=object)[self[key]]
 
     def sorted(self) -> Trials:
-        """Rows in the canonical order (object, taxonomy, direction, trial)."""
-        order = np.lexsort(tuple(self[k] for k in reversed(SORT_KEYS)))
+        """Rows in the order of the unsharded trial list."""
+        order = np.argsort(self["index"], kind="stable")
         return Trials({k: v[order] for k, v in self.columns.items()}, self.names, dict(self.attrs))
 
 
