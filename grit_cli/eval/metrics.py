@@ -58,52 +58,68 @@ def wilson(k: float, n: int, z: float = 1.96) -> tuple[float, float]:
 
 def rates(t: Trials, mask: np.ndarray | None = None) -> Rates:
     """Success rate over all trials, precision and MJE over the trials that define them."""
-    sel = slice(None) if mask is None else mask
-    s, p, m = t["success"][sel], t["precision"][sel], t["mje"][sel]
+    if mask is not None:
+        t = t.select(mask)
+    return _grouped(t, np.zeros(len(t), np.int64), 1)[0]
+
+
+def _grouped(t: Trials, codes: np.ndarray, n: int) -> list[Rates]:
+    """Rates of the trials with each code 0..n-1 (bincounts, so millions of trials take milliseconds)."""
+
+    def count(sel=None, w=None):
+        c = codes if sel is None else codes[sel]
+        return np.bincount(c, weights=w, minlength=n)[:n]
+
+    p, m = t["precision"].astype(np.float64), t["mje"].astype(np.float64)
     pm, mm = np.isfinite(p), np.isfinite(m)
-    n = int(s.size)
-    return Rates(
-        n=n,
-        success=float(s.mean()) if n else math.nan,
-        precision=float(p[pm].mean()) if pm.any() else math.nan,
-        n_precision=int(pm.sum()),
-        mje=float(m[mm].mean()) if mm.any() else math.nan,
-        n_mje=int(mm.sum()),
-        failed=int(t["failed"][sel].sum()),
-        lift_height=float(t["lift_height"][sel].mean()) if n else math.nan,
-    )
+    cnt, succ = count(), count(w=t["success"].astype(np.float64))
+    pn, ps, mn, ms = count(pm), count(pm, p[pm]), count(mm), count(mm, m[mm])
+    fail, lift = count(w=t["failed"].astype(np.float64)), count(w=t["lift_height"].astype(np.float64))
+
+    def div(a, b):
+        return float(a / b) if b else math.nan
+
+    return [
+        Rates(int(cnt[i]), div(succ[i], cnt[i]), div(ps[i], pn[i]), int(pn[i]), div(ms[i], mn[i]), int(mn[i]),
+              int(fail[i]), div(lift[i], cnt[i]))
+        for i in range(n)
+    ]  # fmt: skip
 
 
 def category_order(t: Trials) -> list[str]:
     """The paper's categories first (those present), then any others (YCB's 'other') sorted."""
-    present = set(t.label("category")) if len(t) else set()
+    codes, names = t.codes("category")
+    present = {names[i] for i in np.flatnonzero(np.bincount(codes, minlength=len(names)))}
     return [c for c in CATEGORIES if c in present] + sorted(present - set(CATEGORIES))
 
 
 def taxonomy_order(t: Trials) -> list[str]:
     """Taxonomies present, in the library order (Feix id order)."""
-    present = set(t.label("taxonomy")) if len(t) else set()
-    return [s for s in t.names["taxonomies"] if s in present]
+    codes, names = t.codes("taxonomy")
+    present = set(np.flatnonzero(np.bincount(codes, minlength=len(names))).tolist())
+    return [s for i, s in enumerate(names) if i in present]
 
 
 def by(t: Trials, key: str, order: list[str] | None = None) -> dict[str, Rates]:
-    """Rates per value of `key` (object, category, taxonomy or finger_group)."""
-    labels = t.label(key)
+    """Rates per value of `key` (object, category, taxonomy or finger_group) that has trials."""
+    codes, names = t.codes(key)
+    rs = dict(zip(names, _grouped(t, codes, len(names)), strict=True))
     if order is None:
-        order = {"category": category_order, "taxonomy": taxonomy_order}.get(
-            key, lambda t: sorted(set(labels))
-        )(t)
-    return {v: rates(t, labels == v) for v in order if (labels == v).any()}
+        order = {"category": category_order, "taxonomy": taxonomy_order}.get(key, lambda _: names)(t)
+    return {v: rs[v] for v in order if v in rs and rs[v].n}
 
 
 def matrix(t: Trials) -> dict[str, dict[str, Rates]]:
     """taxonomy -> category -> Rates (the paper's Table I)."""
-    tax, cat = t.label("taxonomy"), t.label("category")
-    cats = category_order(t)
+    tax, tnames = t.codes("taxonomy")
+    cat, cnames = t.codes("category")
+    nc = len(cnames)
+    cells = _grouped(t, tax * nc + cat, len(tnames) * nc)
+    cats = [(c, cnames.index(c)) for c in category_order(t)]
     out = {}
     for s in taxonomy_order(t):
-        row = {c: rates(t, (tax == s) & (cat == c)) for c in cats}
-        out[s] = {c: r for c, r in row.items() if r.n}
+        i = tnames.index(s)
+        out[s] = {c: cells[i * nc + j] for c, j in cats if cells[i * nc + j].n}
     return out
 
 

@@ -52,18 +52,18 @@ class ProtocolConfig:
 
 def make_trials(taxonomies: Sequence[Sequence[int]], cfg: ProtocolConfig) -> dict[str, np.ndarray]:
     """The full trial list: for object o, every taxonomy index of taxonomies[o] x direction x trial."""
-    rows = []
-    for o, taxes in enumerate(taxonomies):
-        for k in taxes:
-            d, t = np.meshgrid(np.arange(cfg.directions), np.arange(cfg.trials), indexing="ij")
-            rows.append(np.stack([np.full(d.size, o), np.full(d.size, k), d.ravel(), t.ravel()], 1))
-    a = np.concatenate(rows) if rows else np.zeros((0, 4), np.int64)
+    pairs_obj = np.repeat(np.arange(len(taxonomies)), [len(t) for t in taxonomies])
+    pairs_tax = (
+        np.concatenate([np.asarray(t, np.int64) for t in taxonomies]) if len(taxonomies) else pairs_obj
+    )
+    per = cfg.directions * cfg.trials
+    n = len(pairs_obj) * per
     return {
-        "object": a[:, 0],
-        "taxonomy": a[:, 1],
-        "direction": a[:, 2],
-        "trial": a[:, 3],
-        "index": np.arange(len(a)),
+        "object": np.repeat(pairs_obj, per),
+        "taxonomy": np.repeat(pairs_tax, per),
+        "direction": np.tile(np.repeat(np.arange(cfg.directions), cfg.trials), len(pairs_obj)),
+        "trial": np.tile(np.arange(cfg.trials), cfg.directions * len(pairs_obj)),
+        "index": np.arange(n),
     }
 
 
@@ -84,20 +84,25 @@ def shard(trials: dict[str, np.ndarray], i: int, n: int) -> dict[str, np.ndarray
 
 def deal(objects: np.ndarray, world_object: np.ndarray, seed: int) -> np.ndarray:
     """Queue (W, R) of trial rows per world (-1: none), each object's rows shuffled over its worlds."""
-    W = len(world_object)
     rng = np.random.default_rng(seed)
-    per_world: list[list[int]] = [[] for _ in range(W)]
-    for o in np.unique(objects):
-        worlds = np.flatnonzero(world_object == o)
-        if len(worlds) == 0:
+    world_of = np.zeros(len(objects), np.int64)
+    round_of = np.zeros(len(objects), np.int64)
+    by_object = np.argsort(objects, kind="stable")
+    uniq, first, count = np.unique(objects[by_object], return_index=True, return_counts=True)
+    worlds_sorted = np.argsort(world_object, kind="stable")
+    wu, wfirst, wcount = np.unique(world_object[worlds_sorted], return_index=True, return_counts=True)
+    where = dict(zip(wu.tolist(), zip(wfirst.tolist(), wcount.tolist(), strict=True), strict=True))
+    for o, f, c in zip(uniq.tolist(), first.tolist(), count.tolist(), strict=True):
+        if o not in where:
             raise ValueError(f"no world shows object {o}")
-        rows = rng.permutation(np.flatnonzero(objects == o))
-        for k, r in enumerate(rows):
-            per_world[worlds[k % len(worlds)]].append(int(r))
-    R = max((len(q) for q in per_world), default=0)
-    queue = np.full((W, R), -1, np.int64)
-    for w, q in enumerate(per_world):
-        queue[w, : len(q)] = q
+        wf, wc = where[o]
+        worlds = worlds_sorted[wf : wf + wc]
+        rows = rng.permutation(by_object[f : f + c])
+        k = np.arange(c)
+        world_of[rows], round_of[rows] = worlds[k % wc], k // wc
+    R = int(round_of.max()) + 1 if len(objects) else 0
+    queue = np.full((len(world_object), R), -1, np.int64)
+    queue[world_of, round_of] = np.arange(len(objects))
     return queue
 
 

@@ -66,6 +66,15 @@ class Trials:
         """The rows where `mask` holds (same name lists)."""
         return Trials({k: v[mask] for k, v in self.columns.items()}, self.names, dict(self.attrs))
 
+    def codes(self, key: str) -> tuple[np.ndarray, list[str]]:
+        """Integer codes per row and the names they index, for object, category, taxonomy or finger_group."""
+        if key == "finger_group":
+            groups = sorted(set(self.names["finger_groups"]))
+            of_tax = np.array([groups.index(g) for g in self.names["finger_groups"]], np.int64)
+            return of_tax[self["taxonomy"]], groups
+        lists = {"object": "objects", "category": "categories", "taxonomy": "taxonomies"}
+        return self[key].astype(np.int64), list(self.names[lists[key]])
+
     def label(self, key: str) -> np.ndarray:
         """Per-row names of an index column: object, category, taxonomy or finger_group."""
         if key == "finger_group":
