@@ -182,3 +182,35 @@ def test_bad_usage_is_exit_2(tmp_path):
     assert r.returncode == 2 and "--registry" in r.stderr
     r = run_grit("assets", "--set", "coacd.treshold=0.1", env={"GRIT_HOME": str(tmp_path)})
     assert r.returncode == 2 and "coacd.threshold" in r.stderr
+
+
+@pytest.mark.slow
+def test_hulls_load_in_mujoco_warp(builtin_set):
+    """The environment simulates with MuJoCo Warp: its convex collision must accept every hull."""
+    import mujoco
+    import warp as wp
+
+    wp.config.log_level = wp.LOG_ERROR
+    import mujoco_warp as mjw
+
+    from grit_cli.assets.objectset import load_object_set
+
+    s = load_object_set(builtin_set)
+    picks = ["mug", "plate", "banana"]
+    parts = [s[n].body_xml(pos=(0.3 * i, 0.0, s[n].rest_height + 0.005)) for i, n in enumerate(picks)]
+    xml = (
+        "<mujoco><asset>" + "".join(a for a, _ in parts) + "</asset><worldbody>"
+        '<geom type="plane" size="2 2 0.01"/>' + "".join(b for _, b in parts) + "</worldbody></mujoco>"
+    )
+    m = mujoco.MjModel.from_xml_string(xml)
+    with wp.ScopedDevice("cpu"):
+        mw = mjw.put_model(m)
+        d = mujoco.MjData(m)
+        mujoco.mj_forward(m, d)
+        dw = mjw.put_data(m, d, nworld=1, nconmax=2000, njmax=6000)
+        for _ in range(500):
+            mjw.step(mw, dw)
+        qpos, qvel = dw.qpos.numpy()[0], dw.qvel.numpy()[0]
+    for i, n in enumerate(picks):
+        assert qpos[7 * i + 2] == pytest.approx(s[n].rest_height, abs=1e-3), n
+        assert np.linalg.norm(qvel[6 * i : 6 * i + 3]) < 0.01, n

@@ -144,25 +144,24 @@ def assign_splits(names: list[str], categories: list[str], fixed: list[str | Non
     return split
 
 
-def resolve_sources(opts: AssetsOptions, set_dir: Path) -> tuple[list[ObjectSource], list[Missing], str]:
-    """The objects to build, the manifest entries that are missing, and the set's default name."""
+def resolve_sources(opts: AssetsOptions, set_dir: Path) -> tuple[list[ObjectSource], list[Missing]]:
+    """The objects to build and the manifest entries whose mesh is missing."""
     from grit_cli.assets.sources import scan_folder
 
     if opts.source == "builtin":
         from grit_cli.assets.builtin import write_builtin_meshes
 
-        return write_builtin_meshes(set_dir / "cache" / "builtin"), [], "builtin"
+        return write_builtin_meshes(set_dir / "cache" / "builtin"), []
     if opts.source == "dir":
         if opts.from_dir is None:
             raise GritError("--source dir needs --from DIR (a folder of meshes)")
-        srcs, missing = scan_folder(opts.from_dir)
-        return srcs, missing, Path(opts.from_dir).resolve().name
+        return scan_folder(opts.from_dir)
     from grit_cli.assets import download
 
     if opts.source == "ycb":
-        folder = download.fetch_ycb(opts.download_dir, opts.base_url or download.YCB_BASE_URL, opts.only)
-        srcs, missing = scan_folder(folder)
-        return srcs, missing, "ycb"
+        return scan_folder(
+            download.fetch_ycb(opts.download_dir, opts.base_url or download.YCB_BASE_URL, opts.only)
+        )
     if opts.subset != "robocasa":
         raise GritError(f"unknown Objaverse subset '{opts.subset}': only robocasa is defined")
     if opts.registry is None:
@@ -170,8 +169,7 @@ def resolve_sources(opts: AssetsOptions, set_dir: Path) -> tuple[list[ObjectSour
     folder = download.fetch_objaverse(
         opts.registry, opts.download_dir, opts.base_url or download.OBJAVERSE_BASE_URL
     )
-    srcs, missing = scan_folder(folder)
-    return srcs, missing, "robocasa"
+    return scan_folder(folder)
 
 
 def run_assets(opts: AssetsOptions) -> dict:
@@ -185,7 +183,7 @@ def run_assets(opts: AssetsOptions) -> dict:
     set_dir = root / name
     set_dir.mkdir(parents=True, exist_ok=True)
     clean_stale_tmp(set_dir)
-    sources, missing, _ = resolve_sources(opts, set_dir)
+    sources, missing = resolve_sources(opts, set_dir)
     if opts.only:
         unknown = sorted(set(opts.only) - {s.name for s in sources} - {m.name for m in missing})
         if unknown:

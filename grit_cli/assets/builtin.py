@@ -17,7 +17,7 @@ import trimesh
 from grit_cli.artifacts import write_json_atomic
 from grit_cli.assets.sources import ObjectSource, scan_folder
 
-GENERATOR_VERSION = 1
+GENERATOR_VERSION = 2
 
 
 def tube(center: np.ndarray, radius: np.ndarray, segments: int = 24) -> trimesh.Trimesh:
@@ -98,7 +98,7 @@ def _union(*meshes: trimesh.Trimesh) -> trimesh.Trimesh:
 
 def _arc(length: float, bend: float, k: int = 24) -> np.ndarray:
     s = np.linspace(-0.5, 0.5, k) * length
-    return np.stack([s, np.zeros(k), bend * (1 - (2 * s / length) ** 2)], axis=1)
+    return np.stack([s, bend * (1 - (2 * s / length) ** 2), np.zeros(k)], axis=1)  # lies on its side
 
 
 # --- fruit_vegetable ---------------------------------------------------------------------------

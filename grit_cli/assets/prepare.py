@@ -42,7 +42,9 @@ def prepare_object(src: ObjectSource, opts: ObjectOptions) -> ObjectAsset:
     timings["coacd_s"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    mass = src.mass if src.mass is not None else opts.density * solid.mesh.volume
+    # density times the scan's own (winding-number) volume: the solid is inflated for thin walls
+    volume = solid.volume_inside if solid.volume_inside > 0 else solid.mesh.volume
+    mass = src.mass if src.mass is not None else opts.density * volume
     if not mass > 0:
         raise ObjectError("the object's mass is not positive (check mass_kg in the manifest)")
     props = mass_properties(hulls, mass)
@@ -115,10 +117,3 @@ def prepare_object(src: ObjectSource, opts: ObjectOptions) -> ObjectAsset:
     timings["total_s"] = time.perf_counter() - t0
     asset.quality.update({k: round(v, 3) for k, v in timings.items()})
     return asset
-
-
-def describe_failure(src: ObjectSource, e: BaseException) -> str:
-    """One sentence for the summary table."""
-    if isinstance(e, ObjectError):
-        return e.reason
-    return f"{e.__class__.__name__}: {e}"

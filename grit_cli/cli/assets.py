@@ -19,6 +19,19 @@ SOURCES = ("builtin", "dir", "ycb", "objaverse")
 _H = {**field_help(ObjectOptions), **field_help(AssetsOptions)}
 
 
+def _set_keys() -> str:
+    """The per-object --set keys with their defaults, for the help's epilog."""
+    from grit_cli.config import to_dict
+
+    def flat(d: dict, prefix: str = "") -> list[str]:
+        out = []
+        for k, v in d.items():
+            out += flat(v, f"{prefix}{k}.") if isinstance(v, dict) else [f"{prefix}{k}={v}"]
+        return out
+
+    return "Per-object --set keys (defaults): " + ", ".join(flat(to_dict(ObjectOptions())))
+
+
 def format_table(summary: dict) -> str:
     """The per-object summary table and the failures, as text."""
     rows = summary["rows"]
@@ -45,7 +58,7 @@ def format_table(summary: dict) -> str:
 
 
 def register(app: typer.Typer) -> None:
-    @app.command("assets")
+    @app.command("assets", epilog=_set_keys())
     def assets(
         source: Annotated[
             str | None, typer.Option("--source", help=_H["source"] + f" ({', '.join(SOURCES)})")
@@ -73,11 +86,14 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Build objects/<set>/: objects.h5 (hulls, surface points, grids, mass, inertia), meshes/, manifest.
 
-        Sources: the builtin procedural set (default, offline), --from DIR (obj, stl, ply, glb; YCB
-        folders; optional manifest.json of categories and masses), --source ycb, or --source objaverse
-        --subset robocasa --registry FILE. Objects build in parallel and are cached by content and
-        parameters; a broken mesh is reported and skipped. Per-object options go through --set, e.g.
-        --set coacd.threshold=0.08 --set grid.resolution=64 --set density=400.
+        Sources: the builtin procedural set (default, offline);
+        --from DIR: obj, stl, ply, glb files or YCB-style folders, with an optional manifest.json;
+        --source ycb: the paper's 30 YCB objects, downloaded;
+        --source objaverse --subset robocasa --registry FILE: RoboCasa's Objaverse objects.
+
+        Objects build in parallel and are cached by content and parameters.
+        A broken mesh is reported with its reason and skipped; the rest of the set still builds.
+        Per-object options go through --set, e.g. --set coacd.threshold=0.1 --set grid.resolution=64.
         """
         from grit_cli.assets.build import run_assets
         from grit_cli.errors import GritError
