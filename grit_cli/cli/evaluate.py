@@ -65,11 +65,12 @@ def register(app: typer.Typer) -> None:
             ),
         ] = None,
         objects: Annotated[
-            str,
+            str | None,
             typer.Option(
-                "--objects", help="Object set built by grit assets (ycb, robocasa, builtin) or its folder."
+                "--objects",
+                help="Object set built by grit assets (ycb, robocasa, builtin) or its folder [default: ycb].",
             ),
-        ] = "ycb",
+        ] = None,
         taxonomy: Annotated[
             list[str] | None,
             typer.Option(
@@ -164,7 +165,7 @@ def register(app: typer.Typer) -> None:
             tx = list(taxonomy or [])
             mode = None if not tx else ("all" if tx in (["all"], ["oracle"]) else "+".join(tx))
             target = out or evals_dir() / "compare" / "_vs_".join(p.name for p in paths)[:120]
-            s = run_compare(paths, target, objects if objects != "ycb" or tx else None, mode)
+            s = run_compare(paths, target, objects, mode)
             console.result(s, s["table"] + f"\nwrote {s['folder']}")
             return
         if len(paths) != 1:
@@ -174,7 +175,7 @@ def register(app: typer.Typer) -> None:
         cfg = resolve(EvalConfig, config, set_ or [])
         opts = EvalOptions(
             run=str(paths[0]),
-            objects=objects,
+            objects=objects or "ycb",
             split=split,
             only=tuple(only or ()),
             taxonomy=tuple(taxonomy or ("all",)),

@@ -230,6 +230,10 @@ def run_eval(opts: EvalOptions) -> dict[str, Any]:
             )
         library = [t for t in library if t.slug in set(policy.trained)]
     used, per_object = _taxonomies(opts, mode, library, names)
+    lo, hi = task.reset.elevation_deg
+    if not lo <= pc.elevation_deg <= hi:
+        console.warn(f"protocol.elevation_deg {pc.elevation_deg} is outside the {lo}-{hi} degrees the policy "
+                     "was trained with (task.reset.elevation_deg)")  # fmt: skip
     untrained = [t.slug for t in used if policy.trained and t.slug not in policy.trained]
     if untrained:
         console.warn(f"{opts.run} was not trained on {', '.join(untrained)}: evaluating them anyway")
@@ -277,6 +281,8 @@ def run_eval(opts: EvalOptions) -> dict[str, Any]:
             f"(use --num-envs {n_obj} or more, or --shard)"
         )
     seed = pc.seed + shard_i
+    if opts.video > W:
+        console.warn(f"--video {opts.video}: only {W} worlds, so {W} videos (one trial of each)")
     assets = [oset[names[int(o)]] for o in env_objects]
     console.log(
         f"eval: {policy.info['name']} on {len(env_objects)} objects of {oset.name}, mode {mode}, "
