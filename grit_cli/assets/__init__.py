@@ -1,0 +1,1 @@
+"""Object assets: `grit assets` builds sets (build.py), `objectset.load_object_set` reads them."""
