@@ -89,7 +89,7 @@ def category_bars(t: Trials, path: Path, label: str) -> Path:
     ax.set_xticks(x, [category_title(g) if g != "overall" else "Overall" for g in groups], rotation=15)
     ax.set_ylabel("success rate (%)")
     ax.set_ylim(0, 100)
-    ax.legend(fontsize=7, loc="lower left")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.set_title(f"Success by category ({t.attrs.get('object_set', '')})", fontsize=10)
     return _save(fig, path)
 
@@ -125,8 +125,12 @@ def finger_panels(runs: Sequence[tuple[str, Trials]], path: Path) -> Path:
             )
         ax.set_xticks(x, [f"{g} fingers" for g in groups])
         ax.set_title(f"{title} {arrow}", fontsize=10)
-    axes[0].legend(fontsize=7)
-    return _save(fig, path)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=7, loc="lower center", ncol=min(len(series), 4))
+    fig.tight_layout(rect=(0, 0.06 + 0.04 * ((len(series) - 1) // 4), 1, 1))
+    fig.savefig(path, dpi=130)
+    _plt().close(fig)
+    return path
 
 
 def compare_bars(runs: Sequence[tuple[str, Trials]], path: Path) -> Path:
@@ -155,6 +159,6 @@ def compare_bars(runs: Sequence[tuple[str, Trials]], path: Path) -> Path:
     )
     ax.set_ylabel("success rate (%)")
     ax.set_ylim(0, 110)
-    ax.legend(fontsize=7, loc="lower left")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.set_title("Policies compared", fontsize=10)
     return _save(fig, path)

@@ -58,7 +58,8 @@ class Table:
         lines.append("|" + "|".join([":---"] + ["---:"] * (len(self.header) - 1)) + "|")
         lines += ["| " + " | ".join(show(c) for c in r) + " |" for r in self.rows]
         if self.notes:
-            lines += [""] + [f"_{n}_" for n in self.notes]
+            for n in self.notes:
+                lines += ["", f"_{n}_"]
         return "\n".join(lines) + "\n"
 
     def csv(self) -> str:
@@ -131,7 +132,7 @@ def category_table(t: Trials, label: str) -> Table:
             notes.append(
                 f"Oracle: per category, the mean success of its best {o.top} of the {ntax} taxonomies "
                 "(the paper's upper bound); overall weighs the categories by their trials. "
-                "Rows above pool all taxonomies."
+                "The row above it pools all taxonomies."
             )
     for k, v in paper.FIG4_OVERALL.items():
         rows.append(
