@@ -118,6 +118,34 @@ TEACHER_CHECKPOINTS = "checkpoints"
 TEACHER_TB = "tb"
 # --- end of teacher runs
 
+# --- student runs (grit distill -> eval, robot stacks); readers: grit_cli.rl.student_run.open_student_run,
+# grit_cli.rl.student_policy.load_student. runs/<name>/ has the teacher run layout (config.json,
+# checkpoints/model_<it>.pt, tb/, metrics.h5, manifest.json) plus student.onnx and student_spec.json.
+# config.json: "schema", "kind": "distill", "options" (teacher, objects, split, hand, templates,
+# num_envs, device, backend, seed, bc_iterations, rl_iterations), "config" (DistillConfig: obs,
+# network, bc, rl, ppo, run, check, final_check), "teacher" (run, checkpoint, hash, iterations,
+# env_steps, obs_dims, num_actions, task = the TaskConfig the env runs), "rsl_rl" (train_cfg: StudentPPO,
+# StudentModel actor on the "student" group, MLPModel critic on "critic"), "env" (templates,
+# objects, num_actions, obs_dims, layout: the "student" group's blocks [name, size] in order, history
+# k and frame size last), "inputs", "invocations". Checkpoints: rsl-rl PPO's (actor = the student,
+# critic) + infos["grit"]; "iter" past bc_iterations - 1 means the PPO phase. metrics.h5: the teacher
+# runs' file (same stamp and columns) plus loss/action_imitation, loss/contact_recon and distill/*
+# (phase 0 DAgger | 1 PPO, rho, teacher_mix, action_mse, contact_accuracy, contact_precision,
+# contact_recall, contact_f1, force_mae in N over true contacts; measured on each iteration's fresh
+# rollout before it is trained on). student.onnx (opset 18, batch dim dynamic): inputs points (B, n, 3)
+# m wrist frame, points_valid (B, 1), pads (B, L, 3) m wrist frame, pad_height (B, L) m, proprio
+# (B, 2D + 6), command (B, D + L + 7), history (B, k, 2D + A) oldest first; outputs actions (B, A) in
+# [-1, 1] and contacts (B, 2L) = (c_hat, log1p(f_hat / force_scale)). student_spec.json ("schema":
+# STUDENT_SPEC_SCHEMA): every input and output with component order, units, frames, the action rule,
+# the normalizer statistics (applied inside the graph), the BPS basis, the camera model, sha256.
+# manifest extra: status, iterations, phase, checkpoint, metrics, onnx (max abs error vs torch), check
+# (teacher and student success on the same protocol, contact reconstruction of the student).
+STUDENT_CONFIG_SCHEMA = 1
+STUDENT_ONNX = "student.onnx"
+STUDENT_SPEC = "student_spec.json"
+STUDENT_SPEC_SCHEMA = 1
+# --- end of student runs
+
 # --- evaluations (grit eval -> grit eval --merge/--compare, grit plan --success-table); readers:
 # grit_cli.eval.trials.read_trials, grit_cli.plan.success_table.load_success_table. evals/<run>/
 # <objects>_<mode>[_shard-i-of-n]/ holds trials.h5, summary.json (schema 1: overall success with
