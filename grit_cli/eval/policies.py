@@ -200,10 +200,13 @@ def load_eval_policy(spec: str, device: str | torch.device) -> LoadedPolicy:
         )
     manifest = _run_manifest(run)
     try:
-        from grit_cli.rl.policy import load_policy
+        if manifest.artifact == STUDENT.stage:  # a distilled student binds its own observation to the env
+            from grit_cli.rl.student_policy import load_student as load
+        else:
+            from grit_cli.rl.policy import load_policy as load
     except ImportError as e:
-        raise GritError(f"this grit cannot load trained policies yet ({e}): update grit") from None
-    policy, info = load_policy(run, device)
+        raise GritError(f"this grit cannot load {manifest.artifact} policies ({e}): update grit") from None
+    policy, info = load(run, device)
     task = task_config_of(info, str(run / "config.json"))
     opts = dict(getattr(info, "options", None) or _run_options(run))
     templates = opts.get("templates")
@@ -214,6 +217,7 @@ def load_eval_policy(spec: str, device: str | torch.device) -> LoadedPolicy:
         "env_steps": getattr(info, "env_steps", None),
         "trained_templates": list(trained),
         "trained_objects": str(opts.get("objects", "")),
+        "teacher": str(getattr(info, "teacher", "") or ""),
     }
     return LoadedPolicy(
         policy=policy,
