@@ -150,6 +150,16 @@ def test_the_policy_loads_for_inference_and_drives_the_env(tiny_run):
     assert torch.isfinite(r).all()
 
 
+def test_learning_curve_png(tiny_run, tmp_path: Path):
+    from PIL import Image
+
+    from grit_cli.rl.curve import plot_curve
+
+    _, run, _ = tiny_run
+    png = plot_curve([run], tmp_path / "curve.png", window=2)
+    assert Image.open(png).size[0] > 600
+
+
 def test_resume_continues_iterations_optimizer_and_normalizer(tiny_run, object_set: Path, tmp_path: Path):
     tmp, run, _ = tiny_run
     copy = tmp_path / "runs" / "tiny"

@@ -94,6 +94,9 @@ def register(app: typer.Typer) -> None:
         tb/ (TensorBoard) and manifest.json. --resume RUN continues a run (iteration count,
         optimizer, normalizers); Ctrl-C saves a checkpoint first. Several GPUs:
         torchrun --nproc_per_node N -m grit_cli train-teacher ... (CPU processes use gloo).
+        Config sections for --config / --set (grit_cli/rl/config.py): ppo.* (learning_rate,
+        num_steps_per_env, entropy_coef, ...), network.* (actor_hidden_dims, init_std, obs_clip,
+        ...), run.* (save_interval, keep_checkpoints, ...), task.* (the environment: reward, obs, ...).
         """
         from grit_cli.rl import distributed
         from grit_cli.rl.teacher import run_train_teacher

@@ -27,6 +27,8 @@ class NetworkConfig:
     activation: str = "elu"
     obs_normalization: bool = True
     """Running mean/std normalization of the inputs (saved in checkpoints, restored on resume)."""
+    obs_clip: float = 5.0
+    """Clip normalized inputs to +-this (0: rsl-rl's MLPModel unchanged); see grit_cli/rl/models.py."""
     init_std: float = 0.5
     """Initial action noise std; actions are clipped to [-1, 1], so 1.0 saturates a third of them."""
     std_type: Literal["scalar", "log"] = "log"
@@ -136,17 +138,20 @@ def to_rsl_rl(cfg: TeacherConfig, run_name: str = "") -> dict[str, Any]:
     """The train_cfg dict of rsl-rl-lib 5.x's OnPolicyRunner."""
     n, p, r = cfg.network, cfg.ppo, cfg.run
     dist = {"class_name": "GaussianDistribution", "init_std": n.init_std, "std_type": n.std_type}
+    model: dict[str, Any] = {"class_name": "MLPModel"}
+    if n.obs_clip > 0:
+        model = {"class_name": "grit_cli.rl.models:ClippedMLPModel", "obs_clip": n.obs_clip}
     return {
         "num_steps_per_env": p.num_steps_per_env,
         "save_interval": r.save_interval,
         "check_for_nan": r.check_nan,
         "obs_groups": {"actor": ["policy"], "critic": ["critic"]},
         "actor": {
-            "class_name": "MLPModel", "hidden_dims": list(n.actor_hidden_dims), "activation": n.activation,
+            **model, "hidden_dims": list(n.actor_hidden_dims), "activation": n.activation,
             "obs_normalization": n.obs_normalization, "distribution_cfg": dist,
         },
         "critic": {
-            "class_name": "MLPModel", "hidden_dims": list(n.critic_hidden_dims), "activation": n.activation,
+            **model, "hidden_dims": list(n.critic_hidden_dims), "activation": n.activation,
             "obs_normalization": n.obs_normalization,
         },
         "algorithm": {

@@ -13,6 +13,7 @@ from typing import Any
 
 import torch
 from rsl_rl.models import MLPModel
+from rsl_rl.utils import resolve_class
 from tensordict import TensorDict
 
 from grit_cli.errors import GritError
@@ -73,10 +74,9 @@ def load_policy(
         templates=tuple(env["templates"]), objects=tuple(env["objects"]), obs_dims=dict(env["obs_dims"]),
         num_actions=int(env["num_actions"]),
     )  # fmt: skip
-    actor_cfg = dict(stored["rsl_rl"]["actor"])
-    actor_cfg.pop("class_name", None)
+    model_class, actor_cfg = resolve_class(stored["rsl_rl"]["actor"])
     dummy = TensorDict({k: torch.zeros(1, n) for k, n in info.obs_dims.items()}, batch_size=[1])
-    actor = MLPModel(dummy, {"actor": ["policy"]}, "actor", info.num_actions, **actor_cfg)
+    actor: MLPModel = model_class(dummy, {"actor": ["policy"]}, "actor", info.num_actions, **actor_cfg)
     try:
         actor.load_state_dict(data["actor_state_dict"])
     except RuntimeError as e:

@@ -241,12 +241,20 @@ class TeacherRunner(OnPolicyRunner):
 
 
 @contextlib.contextmanager
-def stop_on_signals(runner: TeacherRunner) -> Iterator[None]:
-    """First Ctrl-C (or SIGTERM): finish the iteration, save, stop; the second aborts at once."""
+def stop_on_signals(runner: TeacherRunner, grace_s: float = 2.0) -> Iterator[None]:
+    """First Ctrl-C (or SIGTERM): finish the iteration, save, stop; a second one aborts at once.
+
+    Signals within `grace_s` of the first count as the same request: torchrun forwards the
+    terminal's Ctrl-C to workers that already got it (and kills them 30 s later).
+    """
+    first = [math.inf]
 
     def handler(signum, frame):
         if runner.stop_reason is not None:
-            raise KeyboardInterrupt
+            if time.monotonic() - first[0] > grace_s:
+                raise KeyboardInterrupt
+            return
+        first[0] = time.monotonic()
         runner.stop_reason = signal.Signals(signum).name
         if runner.dist.is_main:
             console.warn("stopping after this iteration to save a checkpoint (Ctrl-C again to abort)")

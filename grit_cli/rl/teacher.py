@@ -56,15 +56,15 @@ def load_inputs(opts: dict[str, Any]) -> Inputs:
     from grit_cli.hands import load_hand
     from grit_cli.taxonomy.templates import folder_for, load_templates
 
+    objset = load_object_set(opts["objects"])  # first: the cheapest check
+    objects = list(objset.split(opts["split"]))
+    if not objects:
+        raise GritError(f"object set {objset.folder} has no {opts['split']} objects: pick another --split")
     hand = load_hand(opts["hand"])
     folder = Path(opts["templates"]) if opts["templates"] else folder_for(hand)
     tax = opts["taxonomy"]
     names = "all" if tuple(tax) == ("all",) else list(tax)
     templates = load_templates(hand, names, folder=folder)
-    objset = load_object_set(opts["objects"])
-    objects = list(objset.split(opts["split"]))
-    if not objects:
-        raise GritError(f"object set {objset.folder} has no {opts['split']} objects: pick another --split")
     return Inputs(hand, templates, objects, objset.folder, folder)
 
 
@@ -137,15 +137,25 @@ def manifest_config(options: dict, cfg: TeacherConfig, iterations: int) -> dict[
     return {"options": fixed, "config": to_dict(cfg), "iterations": iterations}
 
 
-def run_train_teacher(opts: TrainTeacherOptions) -> dict[str, Any]:
-    """Train (or continue) a teacher run; returns the summary printed by the CLI."""
-    from grit_cli.task.env import GraspEnv
+@dataclasses.dataclass
+class Plan:
+    """A validated invocation: nothing is written until it exists."""
 
+    dist: distributed.Dist
+    device: str
+    backend: str
+    stored: dict[str, Any] | None  # config.json of the resumed run
+    options: dict[str, Any]
+    cfg: TeacherConfig
+    inputs: Inputs
+    per_rank: int
+
+
+def plan_run(opts: TrainTeacherOptions) -> Plan:
+    """Check options, config and inputs (GritError with one sentence); writes nothing."""
     if opts.iterations < 1:
         raise GritError(f"--iterations must be at least 1, not {opts.iterations}")
     dist = distributed.from_env()
-    if not dist.is_main:
-        console.mode.quiet, console.mode.json = True, False
     device = distributed.resolve_device(opts.device, dist)
     backend = opts.backend if opts.backend != "auto" else ("warp" if device.startswith("cuda") else "cpu")
     stored = open_run(opts.resume).read_config() if opts.resume is not None else None
@@ -159,29 +169,49 @@ def run_train_teacher(opts: TrainTeacherOptions) -> dict[str, Any]:
         raise GritError(f"{per_rank} worlds x {cfg.ppo.num_steps_per_env} steps cannot fill "
                         f"{cfg.ppo.num_mini_batches} mini-batches: use more --num-envs")  # fmt: skip
     options["num_envs"] = per_rank * dist.world_size
-    inputs = load_inputs(options)
-    distributed.init(dist, device)
+    return Plan(dist, device, backend, stored, options, cfg, load_inputs(options), per_rank)
+
+
+def run_train_teacher(opts: TrainTeacherOptions) -> dict[str, Any]:
+    """Train (or continue) a teacher run; returns the summary printed by the CLI."""
+    dist = distributed.from_env()
+    if not dist.is_main:
+        console.mode.quiet, console.mode.json = True, False
+    plan = plan_run(opts)
+    distributed.init(dist, plan.device)
     decision = None
     if dist.is_main:
         try:
-            decision = _prepare_run(opts, options, cfg, inputs)
+            decision = _prepare_run(opts, plan.options, plan.cfg, plan.inputs)
         except GritError as e:
             decision = ("error", e.message)
     decision = distributed.broadcast(decision, dist)
-    if decision[0] == "error":
+    run = RunDir(decision[1]) if decision[0] != "error" else None
+    try:
+        if run is None:
+            raise GritError(decision[1])
+        if decision[0] == "skip":
+            return _skipped_summary(run)
+        return _train(opts, plan, run)
+    except BaseException:
+        # a new run that failed before its first checkpoint leaves no folder behind
+        if run is not None and plan.stored is None and dist.is_main and run.latest_checkpoint() is None:
+            run.remove()
+        raise
+    finally:
         distributed.shutdown(dist)
-        raise GritError(decision[1])
-    run = RunDir(decision[1])
-    if decision[0] == "skip":
-        distributed.shutdown(dist)
-        return _skipped_summary(run)
 
-    # the same seed per rank for every iteration count would replay the same first episodes
+
+def _train(opts: TrainTeacherOptions, plan: Plan, run: RunDir) -> dict[str, Any]:
+    from grit_cli.task.env import GraspEnv
+
+    dist, cfg, inputs, stored, options = plan.dist, plan.cfg, plan.inputs, plan.stored, plan.options
+    # the same seed per rank at every resume would replay the same first episodes
     start_hint = run.checkpoints()[-1][0] + 1 if stored is not None else 0
     rank_seed = options["seed"] + 1009 * dist.rank + start_hint
     torch.manual_seed(rank_seed)
-    env = GraspEnv(inputs.hand, inputs.templates, inputs.objects, cfg.task, num_envs=per_rank,
-                   backend=backend, device=device, seed=rank_seed)  # fmt: skip
+    env = GraspEnv(inputs.hand, inputs.templates, inputs.objects, cfg.task, num_envs=plan.per_rank,
+                   backend=plan.backend, device=plan.device, seed=rank_seed)  # fmt: skip
     train_cfg = to_rsl_rl(cfg, run.path.name)
     rsl_out = sys.stderr if console.mode.debug and dist.is_main else io.StringIO()
     state: dict[str, Any] = {}
@@ -190,11 +220,10 @@ def run_train_teacher(opts: TrainTeacherOptions) -> dict[str, Any]:
         _write_manifest(run, runner, ckpt, options, cfg, inputs, state)
 
     with contextlib.redirect_stdout(rsl_out):  # rsl-rl prints models and notes on stdout
-        runner = TeacherRunner(TimedEnv(env, cfg.run.time_env_steps), train_cfg, device, dist, run,
+        runner = TeacherRunner(TimedEnv(env, cfg.run.time_env_steps), train_cfg, plan.device, dist, run,
                                keep_checkpoints=cfg.run.keep_checkpoints, time_limit_s=cfg.run.time_limit_s,
                                metrics_interval_s=cfg.run.metrics_interval_s, on_save=on_save)  # fmt: skip
-    obs = env.get_observations()
-    obs_dims = {k: int(v.shape[-1]) for k, v in obs.items()}
+    obs_dims = {k: int(v.shape[-1]) for k, v in env.get_observations().items()}
     if stored is not None:
         if stored["env"].get("obs_dims") != obs_dims:
             raise GritError(f"{run.config_path} records observations {stored['env'].get('obs_dims')}, "
@@ -207,12 +236,12 @@ def run_train_teacher(opts: TrainTeacherOptions) -> dict[str, Any]:
     start_it = runner.current_learning_iteration
     if dist.is_main:
         _check_inputs(stored, inputs)
-        _write_config(run, stored, options, cfg, train_cfg, env, obs_dims, inputs, dist, device, backend,
-                      start_it, opts.iterations)  # fmt: skip
+        _write_config(run, plan, train_cfg, env, obs_dims, start_it, opts.iterations)
         state["hashes"] = inputs.hashes()
     console.log(
         f"training {run.path}: {len(inputs.templates)} grasp types, {len(inputs.objects)} objects, "
-        f"{options['num_envs']} worlds ({dist.world_size} x {per_rank}) on {device} ({backend}), "
+        f"{options['num_envs']} worlds ({dist.world_size} x {plan.per_rank}) on {plan.device} "
+        f"({plan.backend}), "
         f"obs {obs_dims['policy']} -> {env.num_actions} actions, "
         f"iterations {start_it}..{start_it + opts.iterations - 1}"
     )
@@ -230,8 +259,7 @@ def run_train_teacher(opts: TrainTeacherOptions) -> dict[str, Any]:
     runner.status = status
     if dist.is_main and runner.saved is not None:
         _write_manifest(run, runner, runner.saved, options, cfg, inputs, state)
-    distributed.shutdown(dist)
-    return _summary(run, runner, start_it, options, device, backend, dist)
+    return _summary(run, runner, start_it, plan)
 
 
 def _check_inputs(stored: dict | None, inputs: Inputs) -> None:
@@ -242,8 +270,10 @@ def _check_inputs(stored: dict | None, inputs: Inputs) -> None:
             console.warn(f"{path} changed since this run started (rebuilt?); continuing with its new content")
 
 
-def _write_config(run, stored, options, cfg, train_cfg, env, obs_dims, inputs, dist, device, backend,
-                  start_it, iterations) -> None:  # fmt: skip
+def _write_config(run: RunDir, plan: Plan, train_cfg: dict, env, obs_dims: dict, start_it: int,
+                  iterations: int) -> None:  # fmt: skip
+    stored, options, cfg, inputs = plan.stored, plan.options, plan.cfg, plan.inputs
+    dist, device, backend = plan.dist, plan.device, plan.backend
     invocations = list((stored or {}).get("invocations", []))
     invocations.append({
         "start_iteration": start_it, "iterations": iterations, "end_iteration": start_it + iterations,
@@ -286,7 +316,7 @@ def _last_finite(rows: list[dict], key: str) -> float | None:
     return None
 
 
-def _summary(run, runner, start_it, options, device, backend, dist) -> dict[str, Any]:
+def _summary(run: RunDir, runner: TeacherRunner, start_it: int, plan: Plan) -> dict[str, Any]:
     rows = [r for r in runner.metrics.rows if r["iteration"] >= start_it]
     mean = lambda k: (sum(r[k] for r in rows) / len(rows)) if rows else None  # noqa: E731
     env_rates = [r["perf/env_steps_per_s"] for r in rows if math.isfinite(r["perf/env_steps_per_s"])]
@@ -298,8 +328,8 @@ def _summary(run, runner, start_it, options, device, backend, dist) -> dict[str,
         "episode_return": _last_finite(rows, "train/episode_return"),
         "steps_per_s": mean("perf/total_steps_per_s"),
         "env_steps_per_s": sum(env_rates) / len(env_rates) if env_rates else None,
-        "seconds": runner.session_time_s, "num_envs": options["num_envs"], "world_size": dist.world_size,
-        "device": device, "backend": backend, "skipped": False,
+        "seconds": runner.session_time_s, "num_envs": plan.options["num_envs"],
+        "world_size": plan.dist.world_size, "device": plan.device, "backend": plan.backend, "skipped": False,
     }  # fmt: skip
 
 
