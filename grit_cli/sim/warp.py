@@ -62,9 +62,6 @@ class WarpBackend(Backend):
             self.m.opt.warn_overflow = int(mjw.OverflowType.ALL & ~notes)
             self._buffer_overflow = int(mjw.OverflowType.ALL & ~notes)
             self.d = mjw.make_data(master, nworld=nworld, nconmax=nconmax, njmax=njmax)
-        self.stream = (
-            wp.stream_from_torch(torch.cuda.current_stream(self.device)) if self.wp_device.is_cuda else None
-        )
         self._views = {name: self._view(name) for name in READ_FIELDS}
         self._graph = None
         self._use_graph = graph and self.wp_device.is_cuda
@@ -76,10 +73,21 @@ class WarpBackend(Backend):
             t = t.reshape(self.nworld, -1, 9)
         return t
 
+    @contextlib.contextmanager
     def _scope(self):
-        if self.stream is None:
-            return self.wp.ScopedDevice(self.wp_device)
-        return self.wp.ScopedStream(self.stream)
+        """Run warp work on its own stream, ordered after torch's pending work and before torch's next.
+
+        Event waits on the device, not host synchronization: the step stays asynchronous.
+        """
+        with self.wp.ScopedDevice(self.wp_device):
+            if not self.wp_device.is_cuda:
+                yield
+                return
+            torch_stream = torch.cuda.current_stream(self.device)
+            warp_stream = self.wp.stream_to_torch(self.wp.get_stream(self.wp_device))
+            warp_stream.wait_stream(torch_stream)
+            yield
+            torch_stream.wait_stream(warp_stream)
 
     def get(self, name: str) -> torch.Tensor:
         return self._views[name]
@@ -105,10 +113,10 @@ class WarpBackend(Backend):
                 self._substeps()
                 return
             if self._graph is None:
-                with self.wp.ScopedCapture(device=self.wp_device, stream=self.stream) as cap:
+                with self.wp.ScopedCapture(device=self.wp_device) as cap:
                     self._substeps()
                 self._graph = cap.graph
-            self.wp.capture_launch(self._graph, stream=self.stream)
+            self.wp.capture_launch(self._graph)
 
     def forward(self) -> None:
         with self._scope():
