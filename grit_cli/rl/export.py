@@ -59,9 +59,13 @@ def export_onnx(module: StudentExport, layout: StudentLayout, path: str | Path) 
     """Write the ONNX file atomically; the batch dimension is dynamic."""
     args = tuple(example_inputs(layout, 2)[k] for k in INPUTS)
     axes = {k: {0: "batch"} for k in (*INPUTS, *OUTPUTS)}
+    # TorchScript exporter: one self-contained file, no onnxscript, a second here (torch.export's: 5 s);
+    # every export is checked with onnxruntime. It warns about every LSTM (the graph's states are
+    # explicit zeros of the batch's size) and about its deprecation.
     with atomic_path(path) as tmp, warnings.catch_warnings():
-        # the exporter warns about every LSTM; the graph's states are explicit zeros of the batch's size
         warnings.filterwarnings("ignore", message="Exporting a model to ONNX with a batch_size other than 1")
+        warnings.filterwarnings("ignore", category=DeprecationWarning)
+        warnings.filterwarnings("ignore", category=torch.jit.TracerWarning)
         torch.onnx.export(module, args, str(tmp), input_names=list(INPUTS), output_names=list(OUTPUTS),
                           dynamic_axes=axes, opset_version=OPSET, dynamo=False)  # fmt: skip
     return Path(path)

@@ -3,7 +3,9 @@
 A fixed depth camera looks at the table (its pose randomized per episode); rays through a pinhole
 grid are cast in the batched simulator every step, and the hits on the object's geoms, after depth
 noise, dropout, outliers and a per-episode calibration error, are resampled to a fixed number of
-points: the single-view partial point cloud O (hand geoms occlude, so only visible points remain).
+points: the single-view partial point cloud O (hand geoms occlude, so only visible points remain;
+an episode's first view is the one before the hand approaches; when the hand hides the object the
+last cloud is kept).
 The features of the paper's Sec. "Feature Extraction" are computed from O in the wrist frame:
 x_rel from O's mean, d_hand to O's nearest points, d_table, and the wrist-centred BPS.
 
@@ -209,7 +211,7 @@ class StudentObservation:
         self.calib_t = torch.zeros(W, 3, device=dev)
         self.calib_q = torch.zeros(W, 4, device=dev)
         self.history = torch.zeros(W, cfg.history, self.layout.frame, device=dev)
-        self.visible = torch.zeros(W, device=dev)  # object hits in the latest view
+        self.visible = torch.zeros(W, device=dev)  # object hits in the latest view (kept or not)
 
     def _uniform(self, n: int, half: float) -> torch.Tensor:
         return (torch.rand(n, generator=self.gen, device=self.device) * 2 - 1) * half
@@ -232,8 +234,13 @@ class StudentObservation:
 
     # ------------------------------------------------------------------ the camera
 
-    def view(self, env, s) -> tuple[torch.Tensor, torch.Tensor]:
-        """One depth view of every world: (W, n, 3) world-frame points and the number of object hits."""
+    def view(self, env, s, first: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """One depth view of every world: (W, n, 3) world-frame points and the number of object hits.
+
+        In `first` worlds (W,) the view is the one before the approach: the rays start where the
+        object's bounding sphere begins, so the hand, which a robot brings in from afar but the
+        simulation starts near the object, does not hide it. Later views see the hand.
+        """
         c, W, n = self.cfg.camera, self.W, self.cfg.points
         centre = s.obj_pos + quat_apply(s.obj_quat, env.centroid)
         to_obj = centre - self.eye
@@ -248,8 +255,11 @@ class StudentObservation:
         vec = f[:, None] + uv[..., :1] * right[:, None] + uv[..., 1:] * upv[:, None]
         vec = vec / vec.norm(dim=-1, keepdim=True)
         R = vec.shape[1]
-        hit, geom = env.sim.rays(self.eye[:, None].expand(W, R, 3).contiguous(), vec.contiguous())
+        start = torch.where(first[:, None], (dist - self.radius[:, None] * c.roi_margin).clamp_min(0.0), 0.0)
+        origin = self.eye[:, None] + start[..., None] * vec
+        hit, geom = env.sim.rays(origin.contiguous(), vec.contiguous())
         hit, geom = hit.to(self.device), geom.to(self.device)
+        hit = torch.where(hit >= 0, hit + start, hit)
         cos = (vec * self.axis[:, None]).sum(-1)
         z = hit * cos  # depth along the optical axis
         ok = (geom >= 0) & self.object_geom[geom.clamp_min(0)] & (hit > 0)
@@ -289,12 +299,12 @@ class StudentObservation:
         fresh = env.episode_length_buf == 0
         self._sample_cameras(fresh)
         if cfg.camera.update == "every_step" or bool(fresh.any()):
-            pts, count = self.view(env, s)
+            pts, count = self.view(env, s, fresh)
             ok = count >= max(cfg.camera.min_points, 1)
             take = ok | fresh if cfg.camera.update == "every_step" else fresh
             self.cloud.copy_(torch.where(take[:, None, None], pts, self.cloud))
             self.valid.copy_(torch.where(take, (ok | (fresh & (count > 0))).float(), self.valid))
-            self.visible.copy_(torch.where(take, count.float(), self.visible))
+            self.visible.copy_(count.float())
         wq = s.wrist_quat
         points = quat_apply_inverse(wq[:, None], self.cloud - s.wrist_pos[:, None])
         points = points * self.valid[:, None, None]
