@@ -104,15 +104,17 @@ class Backend(abc.ABC):
 
     @abc.abstractmethod
     def step(self) -> None:
-        """Advance every world by `nsubsteps` physics steps with the current controls."""
+        """Advance every world by `nsubsteps` physics steps with the current controls; position-level
+        fields (poses, sites, actuator lengths) then describe the new state, contact sensors the last
+        substep."""
 
     @abc.abstractmethod
     def forward(self) -> None:
         """Recompute derived quantities (kinematics, contacts, sensors) after state writes."""
 
     @abc.abstractmethod
-    def kinematics(self) -> None:
-        """Recompute position-level fields (poses, sites, actuator lengths) at the current state."""
+    def kinematics(self, mask: torch.Tensor | None = None) -> None:
+        """Recompute position-level fields at the current state, in the masked worlds (all if None)."""
 
     @abc.abstractmethod
     def rays(self, pnt: torch.Tensor, vec: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -50,7 +50,9 @@ class CpuBackend(Backend):
     def step(self) -> None:
         before = np.array(self._fields["time"])
         try:
-            self.batch.step(nstep=self.nsubsteps)
+            # stage VEL leaves poses, sites and actuator lengths at the new state, as the warp backend's
+            # kinematics() does after its substeps; a persistent batch gets that for free
+            self.batch.step(nstep=self.nsubsteps, stage=mujoco.mjtStage.mjSTAGE_VEL)
         except mujoco.batch.SimulationError as e:
             self._failed[np.asarray(e.ids)] = True
         # C MuJoCo answers a NaN or huge state with a warning and mj_resetData, which sets time to 0
@@ -62,9 +64,12 @@ class CpuBackend(Backend):
         except mujoco.batch.SimulationError as e:
             self._failed[np.asarray(e.ids)] = True
 
-    def kinematics(self) -> None:
+    def kinematics(self, mask: torch.Tensor | None = None) -> None:
+        ids = None if mask is None else np.flatnonzero(mask.cpu().numpy())
+        if ids is not None and len(ids) == 0:
+            return
         try:
-            self.batch.forward(stage=mujoco.mjtStage.mjSTAGE_POS)
+            self.batch.forward(ids=ids, stage=mujoco.mjtStage.mjSTAGE_POS)
         except mujoco.batch.SimulationError as e:
             self._failed[np.asarray(e.ids)] = True
 

@@ -111,18 +111,21 @@ class WarpBackend(Backend):
         with self._scope():
             if not self._use_graph:
                 self._substeps()
+                self.kinematics()
                 return
             if self._graph is None:
                 with self.wp.ScopedCapture(device=self.wp_device) as cap:
                     self._substeps()
                 self._graph = cap.graph
             self.wp.capture_launch(self._graph)
+        self.kinematics()  # poses, sites, actuator lengths at the new state, as the cpu backend leaves them
 
     def forward(self) -> None:
         with self._scope():
             self.mjw.forward(self.m, self.d)
 
-    def kinematics(self) -> None:
+    def kinematics(self, mask: torch.Tensor | None = None) -> None:
+        # every world (a mask would need a host round trip): cheap next to the physics substeps
         with self._scope():
             self.mjw.kinematics(self.m, self.d)
             self.mjw.com_pos(self.m, self.d)

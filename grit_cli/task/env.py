@@ -350,9 +350,10 @@ class GraspEnv:
             "episode": self._episode_sums(done),
         }
         self.reset(done)
-        # position-level fields at the new state in every world (reset ones included), on both backends
-        self.sim.kinematics()
-        s, ft = self._observe()
+        # the reset worlds' kinematics at their new state; on the CPU only when there are any
+        if self.device.type != "cpu" or bool(done.any()):
+            self.sim.kinematics(done)
+            s, ft = self._observe()
         self.state, self.features = s, ft
         return self._obs(s, ft), reward, done.float(), extras
 

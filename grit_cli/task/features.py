@@ -39,14 +39,14 @@ def extract(
     oq = s.obj_quat[:, None]
     obj_centre = s.obj_pos + quat_apply(s.obj_quat, centroid)
     palm = s.pad_pos[:, palm_link]
-    pads_o = quat_apply_inverse(oq, s.pad_pos - s.obj_pos[:, None])
-    _, closest = grids.query(world_object, pads_o)
-    d_hand = quat_apply(oq, closest - pads_o)
-    bps = None
-    if basis is not None:
-        pts = palm[:, None] + quat_apply(s.wrist_quat[:, None], basis.expand(W, -1, -1))
-        dist, _ = grids.query(world_object, quat_apply_inverse(oq, pts - s.obj_pos[:, None]))
-        bps = dist
+    pts = s.pad_pos
+    if basis is not None:  # one grid query for the pads and the basis points together
+        pts = torch.cat((pts, palm[:, None] + quat_apply(s.wrist_quat[:, None], basis.expand(W, -1, -1))), 1)
+    pts_o = quat_apply_inverse(oq, pts - s.obj_pos[:, None])
+    dist, closest = grids.query(world_object, pts_o)
+    L = s.pad_pos.shape[1]
+    d_hand = quat_apply(oq, closest[:, :L] - pts_o[:, :L])
+    bps = dist[:, L:] if basis is not None else None
     return Features(
         palm_pos=palm,
         x_rel=obj_centre - palm,

@@ -133,7 +133,9 @@ class GridSet:
                 for dz in (0, 1):
                     wz = t[..., 2] if dz else 1 - t[..., 2]
                     idx = base + ((i0[..., 0] + dx) * Y + (i0[..., 1] + dy)) * Z + (i0[..., 2] + dz)
-                    out = out + (wx * wy * wz)[..., None] * self.values[idx]
+                    # flat index: torch's CPU gather with a 2-D index is ~30x slower
+                    v = self.values.index_select(0, idx.reshape(-1)).reshape(*idx.shape, 4)
+                    out = out + (wx * wy * wz)[..., None] * v
         return out[..., 0] + outside, out[..., 1:]
 
 
