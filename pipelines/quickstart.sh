@@ -1,8 +1,31 @@
 #!/usr/bin/env bash
-# Install grit (virtual environment created or reused) and run the main job on the built-in defaults.
-# It grows with the stages: each stage that exists runs here at small scale on the CPU.
+# Install grit (virtual environment created or reused) and run the main job on the built-in defaults:
+# assets -> templates -> train-teacher -> distill -> eval -> plan, at small scale on the CPU.
+# Results go to runs/quickstart/ (GRIT_QUICKSTART_OUT to change); rerunning skips finished stages.
 source "$(dirname "$0")/_env.sh"
-OUT="${GRIT_QUICKSTART_OUT:-$ROOT/runs/quickstart}"
-mkdir -p "$OUT"
-grit info
-echo "quick start finished; results are in $OUT"
+export GRIT_HOME="${GRIT_QUICKSTART_OUT:-$ROOT/runs/quickstart}"
+mkdir -p "$GRIT_HOME"
+cd "$GRIT_HOME"
+export PATH="$VENV/bin:$PATH"
+step() { echo "== $*" >&2; }
+
+step "grit info"
+grit info --quiet | head -3
+step "grit templates: the 30 Feix templates of the Shadow Hand"
+grit templates
+step "grit assets: four objects of the builtin procedural set, one per shape family"
+grit assets --only apple --only soda_can --only cereal_box --only mug --name builtin4
+step "grit train-teacher: a few PPO iterations on 16 CPU worlds (a real run wants a GPU)"
+grit train-teacher --objects builtin4 --num-envs 16 --iterations 12 --device cpu --name teacher \
+  --set ppo.num_steps_per_env=16
+step "grit distill: DAgger then PPO for the point-cloud student, exported to ONNX"
+grit distill --teacher teacher --num-envs 16 --bc-iterations 3 --rl-iterations 2 --device cpu --name student
+step "grit plan: offline grasp choice for every object of the set"
+grit plan --objects builtin4 --task "pick up the object"
+step "grit eval: the protocol at 1 trial per direction, the planner's choices"
+grit eval runs/teacher --objects builtin4 --plan plans/builtin4 --set protocol.trials=1 --device cpu \
+  --num-envs 16
+
+echo "quick start finished; results are in $GRIT_HOME:" >&2
+echo "  objects/builtin4  taxonomies/shadow_hand  runs/teacher  runs/student  plans/builtin4  evals/" >&2
+ls -d "$GRIT_HOME"/evals/*/* 2>/dev/null
