@@ -40,24 +40,31 @@ def exact(tiny_ycb_set, menagerie_root):
 
 
 def surface_check(env, obs, w: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """For world w's cloud: distance to the object surface, facing (normal . to-camera), re-cast error."""
+    """For world w's cloud: distance to the object surface, and the errors of the first hits along the
+    line of sight from the camera to each point, by trimesh on the object's hulls and by MuJoCo."""
+    import trimesh
+
     s = env.state
     o = env.objects[int(env.world_object[w])]
     p = obs.cloud[w]
-    local = quat_apply_inverse(s.obj_quat[w], p - s.obj_pos[w]).numpy()
-    sp, sn = o.surface_points, o.surface_normals
-    d2 = ((local[:, None] - sp[None]) ** 2).sum(-1)
-    near = d2.argmin(1)
-    to_cam = quat_apply_inverse(s.obj_quat[w], obs.eye[w] - p).numpy()
-    facing = (sn[near] * to_cam).sum(-1) / np.linalg.norm(to_cam, axis=-1)
-    # cast again from the camera towards every point: the first thing hit must be the object, there
+    local = quat_apply_inverse(s.obj_quat[w], p - s.obj_pos[w]).numpy().astype(np.float64)
+    dist = np.sqrt(((local[:, None] - o.surface_points[None]) ** 2).sum(-1).min(1))
+    eye = quat_apply_inverse(s.obj_quat[w], obs.eye[w] - s.obj_pos[w]).numpy().astype(np.float64)
+    hulls = trimesh.util.concatenate([trimesh.Trimesh(v, f, process=False) for v, f in o.hulls])
+    ray = (local - eye) / np.linalg.norm(local - eye, axis=1, keepdims=True)
+    origins = np.repeat(eye[None], len(local), 0)
+    where, index, _ = hulls.ray.intersects_location(origins, ray, multiple_hits=False)
+    first = np.full(len(local), np.inf)
+    first[index] = np.linalg.norm(where - eye, axis=1)
+    by_trimesh = np.abs(first - np.linalg.norm(local - eye, axis=1))
+    # and MuJoCo's own ray caster, against every geom of the scene
     vec = (p - obs.eye[w]) / (p - obs.eye[w]).norm(dim=-1, keepdim=True)
     W = env.num_envs
     pnt = obs.eye[:, None].expand(W, len(p), 3).contiguous()
-    dist, geom = env.sim.rays(pnt, vec[None].expand(W, -1, 3).contiguous())
-    err = (dist[w] - (p - obs.eye[w]).norm(dim=-1)).abs().numpy()
-    err[~obs.object_geom[geom[w].clamp_min(0)].numpy() | (geom[w] < 0).numpy()] = np.inf
-    return np.sqrt(d2.min(1)), facing, err
+    d, geom = env.sim.rays(pnt, vec[None].expand(W, -1, 3).contiguous())
+    by_mujoco = (d[w] - (p - obs.eye[w]).norm(dim=-1)).abs().numpy()
+    by_mujoco[~obs.object_geom[geom[w].clamp_min(0)].numpy() | (geom[w] < 0).numpy()] = np.inf
+    return dist, by_trimesh, by_mujoco
 
 
 def park_hands(env, where: torch.Tensor | None = None) -> None:
@@ -84,11 +91,11 @@ def test_cloud_holds_only_visible_object_points(exact):
     assert x.shape == (env.num_envs, obs.layout.dim) and torch.isfinite(x).all()
     assert (obs.valid == 1).all() and (obs.visible >= obs.cfg.camera.min_points).all()
     for w in range(env.num_envs):
-        dist, facing, err = surface_check(env, obs, w)
+        dist, by_trimesh, by_mujoco = surface_check(env, obs, w)
         assert dist.max() < 0.006, f"world {w}: a point {dist.max():.4f} m off the object surface"
-        # back faces are never seen (hull and mesh differ a little where the mesh is concave)
-        assert (facing < -0.3).mean() < 0.03, f"world {w}: {(facing < -0.3).mean():.0%} back-facing"
-        assert (err < 1e-3).all(), f"world {w}: a point is not the first hit from the camera"
+        # seen first along its line of sight: no back faces, nothing hidden (trimesh's ray caster)
+        assert (by_trimesh < 1e-4).all(), f"world {w}: {(by_trimesh >= 1e-4).sum()} hidden points"
+        assert (by_mujoco < 1e-3).all(), f"world {w}: a point is not MuJoCo's first hit from the camera"
         spread = np.linalg.norm(obs.cloud[w].numpy() - obs.cloud[w].numpy().mean(0), axis=1).max()
         assert spread > 0.02  # a view of the object, not one repeated pixel
 

@@ -47,10 +47,10 @@ class CameraConfig:
     """Per-episode pose randomization: uniform +- these around the nominal pose and look-at point."""
     fov_deg: float = 58.0
     """Full field of view of the sensor; points outside the cone are not seen."""
-    rays: int = 24
+    rays: int = 20
     """Rays per side of the pixel grid over the object's region of interest (a detector's crop)."""
-    roi_margin: float = 1.25
-    """The crop covers the object's bounding sphere times this."""
+    roi_margin: float = 1.05
+    """The crop covers the silhouette of the object's bounding sphere times this."""
     min_range: float = 0.15
     max_range: float = 2.0
     """Depth range of the sensor (m)."""
