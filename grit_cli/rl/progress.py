@@ -29,9 +29,14 @@ def _num(x: float) -> str:
     return "-" if not math.isfinite(x) else f"{x:.2f}"
 
 
-def describe(row: dict[str, float], left_s: float) -> str:
-    """One human line of an iteration's metrics."""
+def describe(row: dict[str, float], left_s: float, compact: bool = False) -> str:
+    """One human line of an iteration's metrics (`compact`: for the status of a progress bar)."""
     env = row.get("perf/env_steps_per_s", math.nan)
+    if compact:
+        env_txt = f" (env {env:,.0f})" if math.isfinite(env) else ""
+        return (f"{row['perf/total_steps_per_s']:,.0f} steps/s{env_txt} success "
+                f"{_pct(row['train/success_rate'])} reward {_num(row['train/episode_return'])} "
+                f"left {_duration(left_s)}")  # fmt: skip
     env_txt = f" (env alone {env:,.0f})" if math.isfinite(env) else ""
     return (
         f"{row['env_steps']:,} steps  {row['perf/total_steps_per_s']:,.0f} steps/s{env_txt}  "
@@ -52,7 +57,7 @@ class ProgressLine:
         self.last_line = -math.inf
         self._bar = None
         if self.enabled and console.err.is_terminal:
-            self._ctx = console.progress("train-teacher", iterations)
+            self._ctx = console.progress("train", iterations)
             self._bar = self._ctx.__enter__()
 
     def left_s(self, done: int) -> float:
@@ -68,10 +73,10 @@ class ProgressLine:
             return
         it = int(row["iteration"])
         done = it + 1 - self.start_it
-        text = describe(row, self.left_s(done))
         if self._bar is not None:
-            self._bar(1, text)
+            self._bar(1, describe(row, self.left_s(done), compact=True))
             return
+        text = describe(row, self.left_s(done))
         now = time.monotonic()
         if done == 1 or done >= self.total or now - self.last_line >= self.interval_s:
             console.log(f"iteration {it + 1} ({done}/{self.total})  {text}")

@@ -102,6 +102,8 @@ def _options(opts: TrainTeacherOptions, stored: dict[str, Any] | None) -> dict[s
 
 def _config(opts: TrainTeacherOptions, stored: dict[str, Any] | None, where: str) -> TeacherConfig:
     base = from_dict(stored, where) if stored is not None else opts.config or TeacherConfig()
+    if stored is not None:  # a time limit is for one invocation, not inherited by the next chunk
+        base = dataclasses.replace(base, run=dataclasses.replace(base.run, time_limit_s=0.0))
     cfg = resolve(TeacherConfig, opts.config_file, opts.overrides, base=base)
     if stored is not None:
         bad = changed_keys(base, cfg)
@@ -119,6 +121,10 @@ def _prepare_run(opts: TrainTeacherOptions, options: dict, cfg: TeacherConfig, i
         return "train", str(open_run(opts.resume, need_checkpoint=True).path)
     name = opts.name or default_name(options, cfg)
     run = RunDir(resolve_run_path(name, opts.out_dir))
+    if run.path.exists() and not (run.config_path.exists() or run.manifest_path.exists()):
+        if any(run.path.iterdir()):
+            raise GritError(f"{run.path} exists and is not a teacher run: pick another --name or --out")
+        run.path.rmdir()
     if run.path.exists():
         expected = manifest_config(options, cfg, opts.iterations)
         if not opts.force and up_to_date(run.path, TEACHER, expected, inputs.hashes()):
