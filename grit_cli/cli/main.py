@@ -42,7 +42,7 @@ def main(argv: list[str] | None = None) -> None:
     args = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in args or bool(os.environ.get("GRIT_DEBUG"))
     try:
-        app(args=args, prog_name="grit", standalone_mode=False)
+        rc = app(args=args, prog_name="grit", standalone_mode=False)
     except GritError as e:
         if debug:
             raise
@@ -69,4 +69,5 @@ def main(argv: list[str] | None = None) -> None:
             f"[red]internal error:[/red] {e.__class__.__name__}: {e} (rerun with --debug for the traceback)"
         )
         sys.exit(EXIT_FAILURE)
-    sys.exit(0)
+    # without standalone mode typer returns the code of an Exit it caught (130 for Ctrl-C)
+    sys.exit(rc if isinstance(rc, int) else 0)
