@@ -177,6 +177,47 @@ def fig5_plot(rows: Sequence[tuple[str, dict[str, Any] | None]], weights: Sequen
     return True
 
 
+def training_table(out: Path) -> Table:
+    """Each teacher and the student as trained: budget, throughput and last success rate."""
+    header = ["Run", "Iterations", "Env steps", "Worlds", "Device", "Train time [s]", "Success (train)"]
+    rows = []
+    logs = out / "logs"
+    for path in sorted(logs.glob("*_teacher-*.json")) + sorted(logs.glob("*_distill.json")):
+        s = _load(path) or {}
+        rows.append(
+            [text(Path(str(s.get("run", path.stem))).name), text(str(s.get("iterations")))]
+            + [Cell(s.get("env_steps"), f"{s.get('env_steps') or 0:,}"), text(str(s.get("num_envs")))]
+            + [text(f"{s.get('device')} ({s.get('backend')})"), num(s.get("seconds"), 0)]
+            + [pct(s.get("success_rate"), 1)]
+        )
+    notes = ["Success (train): the last iteration's success rate in training, on the training objects."]
+    return Table("Training runs", header, rows, notes)
+
+
+def _setup(out: Path, eval_set: str) -> list[str]:
+    """What differs from the paper's setup, read from the artifacts themselves."""
+    lines = []
+    g = _eval(out, "grit", eval_set, "all")
+    if g:
+        p = g.get("protocol") or {}
+        lo, hi = g.get("success_ci95") or (0.0, 0.0)
+        lines.append(
+            f"- Protocol: {g.get('objects')} objects x {p.get('directions')} directions x "
+            f"{p.get('trials')} trials per type ({g.get('trials', 0):,} trials for GRIT's "
+            f"{len(g.get('taxonomies', []))} types; "
+            f"the paper: {paper.PROTOCOL['objects']} x 8 x 30). GRIT's overall 95 % interval is "
+            f"{100 * lo:.1f}–{100 * hi:.1f} %: differences smaller than that are noise."
+        )
+    plans = _load(out / "plans" / eval_set / "plans.json") or {}
+    used = sorted({(v.get("backend"), v.get("model")) for v in (plans.get("plans") or {}).values()}, key=str)
+    if used:
+        lines.append(
+            "- Planner: " + ", ".join(f"{b} ({m})" for b, m in used)
+            + " (the paper: Gemini 3 on camera images; the offline planner uses the geometry and Table I)."
+        )
+    return lines + [""]
+
+
 def _commands(out: Path) -> list[str]:
     path = out / "commands.tsv"
     if not path.exists():
@@ -214,14 +255,18 @@ def write_paper_report(
     md += [f"- Scale: {SCALES.get(scale, scale)}."]
     md += [f"- Evaluation set `{eval_set}`: {EVAL_KINDS[eval_kind]}."]
     info = _load(out / "logs" / "info.json") or {}
-    dev = info.get("devices") or info.get("device")
-    if dev:
-        md.append(f"- Devices seen: `{json.dumps(dev)}`.")
-    md += [
+    if info:
+        md.append(
+            f"- grit {info.get('grit')} on {info.get('platform')}; torch devices "
+            f"{', '.join(info.get('torch_devices') or [])}, "
+            f"warp devices {', '.join(info.get('warp_devices') or [])}."
+        )
+    md.append(
         f"- The paper's protocol: {paper.PROTOCOL['objects']} objects x {paper.PROTOCOL['directions']} "
-        f"directions x {paper.PROTOCOL['trials']} trials ({paper.TRIALS_PER_TYPE:,} trials per type).",
-        "",
-    ]
+        f"directions x {paper.PROTOCOL['trials']} trials ({paper.TRIALS_PER_TYPE:,} trials per type)."
+    )
+    md += _setup(out, eval_set)
+    md += ["## Training", "", training_table(out).markdown()]
     md += ["## Fig. 4: success on novel objects", "", fig4_table(out, eval_set, fixed).markdown()]
     md += ["All policies side by side (`grit eval --compare`):", ""]
     md += _section_file(out, out / "compare" / "fig4" / "compare.md", 4)
