@@ -13,6 +13,11 @@ Phase "rl": rsl-rl's PPO update, unchanged (actor = the student on its own obser
 the privileged ones), then one auxiliary epoch of c_r MSE(recon) + (1 - rho) c_a' MSE(action):
 RDG's loss rho PPO + MSE(recon) + 0.1 (1 - rho) MSE(action), taken as a second step after PPO's
 instead of one summed loss, so that PPO's update stays rsl-rl's own.
+
+Why not rsl-rl's Distillation and RNNModel: Distillation has no reconstruction or value loss, steps
+through the rollout one time step at a time for recurrent students, and keeps a storage without
+returns, so PPO could not take over from it in the same run; RNNModel carries its hidden state
+through the whole episode, where the paper's encoder reads exactly the last k steps.
 """
 
 from __future__ import annotations
