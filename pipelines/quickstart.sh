@@ -19,7 +19,8 @@ step "grit train-teacher: a few PPO iterations on 16 CPU worlds (a real run want
 grit train-teacher --objects builtin4 --num-envs 16 --iterations 12 --device cpu --name teacher \
   --set ppo.num_steps_per_env=16
 step "grit distill: DAgger then PPO for the point-cloud student, exported to ONNX"
-grit distill --teacher teacher --num-envs 16 --bc-iterations 3 --rl-iterations 2 --device cpu --name student
+grit distill --teacher teacher --num-envs 16 --bc-iterations 3 --rl-iterations 2 --device cpu --name student \
+  --set check.directions=1 --set check.trials=1
 step "grit plan: offline grasp choice for every object of the set"
 grit plan --objects builtin4 --task "pick up the object"
 step "grit eval: the protocol at 1 trial per direction, the planner's choices"
