@@ -203,6 +203,7 @@ class StudentObservation:
         G = cfg.camera.rays
         g = torch.linspace(-1.0, 1.0, G, device=dev)
         self.grid = torch.stack(torch.meshgrid(g, g, indexing="ij"), -1).reshape(-1, 2)  # (G^2, 2)
+        self.up = torch.tensor([0.0, 0.0, 1.0], device=dev)
         n = cfg.points
         self.cloud = torch.zeros(W, n, 3, device=dev)  # world frame
         self.valid = torch.zeros(W, device=dev)
@@ -246,8 +247,7 @@ class StudentObservation:
         to_obj = centre - self.eye
         dist = to_obj.norm(dim=-1, keepdim=True).clamp_min(1e-6)
         f = to_obj / dist
-        up = torch.tensor([0.0, 0.0, 1.0], device=self.device).expand(W, 3)
-        right = torch.cross(f, up, dim=-1)
+        right = torch.cross(f, self.up.expand(W, 3), dim=-1)
         right = right / right.norm(dim=-1, keepdim=True).clamp_min(1e-6)
         upv = torch.cross(right, f, dim=-1)
         half = torch.asin((self.radius[:, None] * c.roi_margin / dist).clamp(max=0.95)).tan()
