@@ -249,3 +249,17 @@ def test_missing_or_incompatible_teacher_fails_with_one_sentence(teacher: Path, 
     msg = one_sentence(run_grit("distill", "--teacher", str(bad), *TINY, "--out", str(out)))
     assert "no checkpoint" in msg
     assert not out.exists(), "a failed distill must not leave a run folder behind"
+
+
+def test_a_stopped_run_is_a_complete_artifact(teacher: Path, tmp_path: Path):
+    """The time limit stops after an iteration: checkpoint, export and manifest, and no check."""
+    out = tmp_path / "runs"
+    r = run_grit("distill", "--teacher", str(teacher), *TINY, "--out", str(out), "--name", "s",
+                 "--bc-iterations", "3", "--rl-iterations", "0", "--set", "run.time_limit_s=0.01", "--json",
+                 env=ONE_THREAD)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    s = json.loads(r.stdout)
+    assert s["status"] == "stopped" and s["iterations"] == 1 and s["check"] is None
+    m = read_manifest(out / "s", STUDENT)
+    assert m.extra["status"] == "stopped" and m.extra["phase"] == "bc" and not verify_outputs(out / "s", m)
+    assert (out / "s" / "student.onnx").exists() and (out / "s" / "checkpoints" / "model_0.pt").exists()
