@@ -218,6 +218,10 @@ def test_distill_end_to_end_resume_and_skip(teacher: Path, tmp_path: Path):
     assert json.loads(r.stdout)["skipped"] is True
     r = run_grit(*args, "--bc-iterations", "5", env=ONE_THREAD)
     assert r.returncode == 2 and "already holds a run" in r.stderr and "Traceback" not in r.stderr
+    # --force starts a student over, but never deletes a teacher that has the name
+    r = run_grit("distill", "--teacher", str(teacher), *TINY, "--out", str(teacher.parent), "--name",
+                 teacher.name, "--force", env=ONE_THREAD)  # fmt: skip
+    assert r.returncode == 2 and "not a student run" in r.stderr and (teacher / "manifest.json").exists()
     # a student is no teacher
     r = run_grit("distill", "--teacher", str(run), *TINY, "--out", str(out), env=ONE_THREAD)
     assert r.returncode == 2 and "not grit train-teacher" in r.stderr

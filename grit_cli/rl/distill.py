@@ -159,12 +159,20 @@ def _target(opts: DistillOptions, options: dict, cfg: DistillConfig, inputs: dic
         return "resume", open_student_run(opts.resume)
     name = opts.name or f"student_{Path(options['teacher']).name}_s{options['seed']}"
     run = StudentRunDir(resolve_run_path(name, opts.out_dir))
-    if run.path.exists() and not opts.force:
-        if up_to_date(run.path, STUDENT, manifest_config(options, cfg), inputs):
-            return "skip", run
-        raise GritError(f"{run.path} already holds a run: continue it with --resume {run.path}, "
-                        "start it over with --force, or pick another --name")  # fmt: skip
-    return "new", run
+    if not run.path.exists():
+        return "new", run
+    if opts.force:  # never delete what is not a student run (a teacher of the same name, say)
+        try:
+            run.read_config()
+        except GritError:
+            if any(run.path.iterdir()):
+                raise GritError(f"{run.path} holds something that is not a student run, so --force "
+                                "will not delete it: pick another --name") from None  # fmt: skip
+        return "new", run
+    if up_to_date(run.path, STUDENT, manifest_config(options, cfg), inputs):
+        return "skip", run
+    raise GritError(f"{run.path} already holds a run: continue it with --resume {run.path}, "
+                    "start it over with --force, or pick another --name")  # fmt: skip
 
 
 def _init_from_teacher(alg, teacher_actor, critic_state: dict | None, cfg: DistillConfig) -> None:
