@@ -40,16 +40,16 @@ case "$SCALE" in
     TRAIN_ONLY=(--only 013_apple --only 005_tomato_soup_can)
     EVAL_ONLY=(--only orange --only screwdriver --only bottle)
     TRAIN_SET=ycb-tiny TAX=large_diameter,power_sphere,tripod,tip_pinch
-    DEV=(--device cpu --backend cpu) TEACHER=(--num-envs 16 --iterations 6 --set ppo.num_steps_per_env=16)
+    DEV=(--device cpu --backend cpu) ITERS=4 TEACHER=(--num-envs 16 --set ppo.num_steps_per_env=16)
     STUDENT=(--num-envs 16 --bc-iterations 2 --rl-iterations 1 --set final_check=false)
     PROTOCOL=(--set protocol.directions=2 --set protocol.trials=1) W_MIMIC=(1.0) ;;
   small)
     TRAIN_ONLY=() EVAL_ONLY=() TAX=all DEV=()
-    TEACHER=(--num-envs 4096 --iterations 300 --time-limit 8m)
+    ITERS=300 TEACHER=(--num-envs 4096)
     STUDENT=(--num-envs 4096 --bc-iterations 100 --rl-iterations 100)
     PROTOCOL=(--set protocol.trials=10) W_MIMIC=(0.1 0.5 1.0 2.0) ;;
   full)
-    TRAIN_ONLY=() EVAL_ONLY=() TAX=all DEV=() TEACHER=(--num-envs 4096 --iterations 1500) STUDENT=()
+    TRAIN_ONLY=() EVAL_ONLY=() TAX=all DEV=() ITERS=1500 TEACHER=(--num-envs 4096) STUDENT=()
     PROTOCOL=() W_MIMIC=(0.1 0.5 1.0 2.0) ;;
 esac
 
@@ -77,7 +77,7 @@ step() {  # step NAME grit ARGS...: run one stage, log it, keep its --json resul
 grit info --json >"logs/info.json"
 
 # ------------------------------------------------------------------ assets
-YCB_DIR="${SHARED:-$ROOT/../shared}/data/ycb"
+YCB_DIR="$(realpath -m "${SHARED:-$ROOT/../shared}/data/ycb")"
 if [ -f "$YCB_DIR/manifest.json" ]; then
   step assets-train grit assets --from "$YCB_DIR" --name "$TRAIN_SET" "${TRAIN_ONLY[@]}"
 else
@@ -102,10 +102,26 @@ echo "$EVAL_KIND" >"logs/eval_set"
 step templates grit templates
 
 # ------------------------------------------------------------------ teachers
-train() {  # train NAME ARGS...
+iterations_left() {  # iterations_left RUN: what an interrupted run still has to train (empty: none)
+  python - "$1/manifest.json" "$ITERS" <<'PY'
+import json, sys
+try:
+    done = int(json.load(open(sys.argv[1]))["extra"]["iterations"])
+except (OSError, ValueError, KeyError):
+    sys.exit()
+if done < int(sys.argv[2]):
+    print(int(sys.argv[2]) - done)
+PY
+}
+train() {  # train NAME ARGS...: a new run, or the rest of an interrupted one (--resume)
   local name="$1"; shift
-  step "teacher-$name" grit train-teacher --objects "$TRAIN_SET" --taxonomy "$TAX" --name "$name" \
-    "${DEV[@]}" "${TEACHER[@]}" "$@"
+  local args=(--objects "$TRAIN_SET" --taxonomy "$TAX" "${DEV[@]}" "${TEACHER[@]}" "$@")
+  local left; left="$(iterations_left "runs/$name")"
+  if [ -n "$left" ]; then
+    step "teacher-$name" grit train-teacher --resume "runs/$name" --iterations "$left" "${args[@]}"
+  else
+    step "teacher-$name" grit train-teacher --name "$name" --iterations "$ITERS" "${args[@]}"
+  fi
 }
 train grit --reward grit
 train rdg --reward rdg
@@ -113,7 +129,11 @@ train graspxl --reward graspxl
 train no-bps --reward grit --no-bps
 for w in "${W_MIMIC[@]}"; do train "naive-sum-w$w" --reward naive-sum --w-mimic "$w"; done
 
-step distill grit distill --teacher grit --name student "${DEV[@]}" "${STUDENT[@]}"
+RESUME=()  # an interrupted student continues (its iteration counts are totals)
+if [ -f runs/student/manifest.json ] && ! grep -q '"status": "finished"' runs/student/manifest.json; then
+  RESUME=(--resume runs/student)
+fi
+step distill grit distill --teacher grit --name student "${DEV[@]}" "${STUDENT[@]}" "${RESUME[@]}"
 
 # ------------------------------------------------------------------ plan and evaluation
 PLAN_TYPES=()
@@ -133,14 +153,27 @@ evaluate graspxl graspxl --taxonomy "$FIXED"
 evaluate no-bps no-bps --taxonomy all
 for w in "${W_MIMIC[@]}"; do evaluate "naive-sum-w$w" "naive-sum-w$w" --taxonomy all; done
 
+compare() {  # compare NAME EVAL...: grit eval --compare, skipped while newer than every evaluation
+  local name="$1"; shift
+  local out="compare/$name" e stale=0
+  for e in "$@"; do [ "$out/compare.md" -nt "$e/summary.json" ] || stale=1; done
+  if [ "$stale" = 0 ]; then
+    N=$((N + 1))
+    local tag; tag="$(printf '%02d' "$N")_compare-$name"
+    echo "== [$tag] $out is newer than its evaluations: skipped" >&2
+    echo '{"skipped": true}' >"logs/$tag.json"
+    printf '%s\t0\t0\t%s\n' "$tag" "$(printf '%q ' grit eval --compare "$@" --out "$out")" >>"$LOG"
+    return
+  fi
+  step "compare-$name" grit eval --compare "$@" --out "$out"
+}
 E="$EVAL_SET"
-step compare-fig4 grit eval --compare "evals/rdg/${E}_$FIXED" "evals/graspxl/${E}_$FIXED" \
-  "evals/grit/${E}_plan" "evals/student/${E}_plan" "evals/grit/${E}_all" --out compare/fig4
-step compare-table2 grit eval --compare "evals/no-bps/${E}_all" "evals/naive-sum-w1.0/${E}_all" \
-  "evals/grit/${E}_all" --out compare/table2
+compare fig4 "evals/rdg/${E}_$FIXED" "evals/graspxl/${E}_$FIXED" "evals/grit/${E}_plan" \
+  "evals/student/${E}_plan" "evals/grit/${E}_all"
+compare table2 "evals/no-bps/${E}_all" "evals/naive-sum-w1.0/${E}_all" "evals/grit/${E}_all"
 SWEEP=()
 for w in "${W_MIMIC[@]}"; do SWEEP+=("evals/naive-sum-w$w/${E}_all"); done
-step compare-fig5 grit eval --compare "${SWEEP[@]}" "evals/grit/${E}_all" --out compare/fig5
+compare fig5 "${SWEEP[@]}" "evals/grit/${E}_all"
 
 # ------------------------------------------------------------------ report
 python -m grit_cli.eval.paper_report "$GRIT_HOME" --scale "$SCALE" --eval-set "$EVAL_SET" \
