@@ -65,10 +65,10 @@ def test_paper_tiny_end_to_end_and_resume(tmp_path, ycb_dir, menagerie_root):
     # a second run redoes nothing: every stage reports skipped, the report is written again
     r2 = _paper(out)
     assert r2.returncode == 0, r2.stderr[-3000:]
-    for s in _steps(out):
-        res = json.loads((out / "logs" / f"{s['step']}.json").read_text())
-        if not s["step"].split("_", 1)[1].startswith("compare"):
-            assert res.get("skipped") is True, s
+    steps2 = _steps(out)
+    assert [s["step"] for s in steps2] == [s["step"] for s in steps]
+    for s in steps2:
+        assert json.loads((out / "logs" / f"{s['step']}.json").read_text()).get("skipped") is True, s
     assert "| skipped |" in (out / "report.md").read_text()
 
 
