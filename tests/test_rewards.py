@@ -17,18 +17,38 @@ W, D, L = 2, 4, 3
 def make_state(**kw) -> GraspState:
     z = torch.zeros
     base = dict(
-        wrist_pos=z(W, 3), wrist_quat=torch.tensor([[1.0, 0, 0, 0]] * W), v_w=z(W, 3), w_w=z(W, 3),
-        obj_pos=z(W, 3), obj_quat=torch.tensor([[1.0, 0, 0, 0]] * W), v_o=z(W, 3), w_o=z(W, 3), q=z(W, D),
-        pad_pos=z(W, L, 3), c=z(W, L), f=z(W, L), n=z(W, L, 3), c_un=z(W, L), f_un=z(W, L), obj_table=z(W),
-    )  # fmt: skip
+        wrist_pos=z(W, 3),
+        wrist_quat=torch.tensor([[1.0, 0, 0, 0]] * W),
+        v_w=z(W, 3),
+        w_w=z(W, 3),
+        obj_pos=z(W, 3),
+        obj_quat=torch.tensor([[1.0, 0, 0, 0]] * W),
+        v_o=z(W, 3),
+        w_o=z(W, 3),
+        q=z(W, D),
+        pad_pos=z(W, L, 3),
+        c=z(W, L),
+        f=z(W, L),
+        n=z(W, L, 3),
+        c_un=z(W, L),
+        f_un=z(W, L),
+        obj_table=z(W),
+    )
     base.update(kw)
     return GraspState(**base)
 
 
 def make_features(**kw) -> Features:
     z = torch.zeros
-    base = dict(palm_pos=z(W, 3), x_rel=z(W, 3), d_hand=z(W, L, 3), d_link=z(W, L), d_table=z(W, L), bps=None,
-                d_w=torch.tensor([[0.0, 0, -1]] * W))  # fmt: skip
+    base = dict(
+        palm_pos=z(W, 3),
+        x_rel=z(W, 3),
+        d_hand=z(W, L, 3),
+        d_link=z(W, L),
+        d_table=z(W, L),
+        bps=None,
+        d_w=torch.tensor([[0.0, 0, -1]] * W),
+    )
     base.update(kw)
     return Features(**base)
 
@@ -36,11 +56,17 @@ def make_features(**kw) -> Features:
 def make_cmd(**kw) -> GraspCommand:
     z = torch.zeros
     base = dict(
-        tax=torch.zeros(W, dtype=torch.long), q_ref=z(W, D), b=torch.tensor([[1.0, 1, 0]] * W), p_ref=z(W, L, 3),
-        n_ref=torch.tensor([[[0.0, 0, 1]] * L] * W), joint_active=torch.tensor([[True, True, False, False]] * W),
-        wrist_quat=torch.tensor([[1.0, 0, 0, 0]] * W), d_trgt=torch.tensor([[0.0, 0, -1]] * W), azimuth=z(W),
+        tax=torch.zeros(W, dtype=torch.long),
+        q_ref=z(W, D),
+        b=torch.tensor([[1.0, 1, 0]] * W),
+        p_ref=z(W, L, 3),
+        n_ref=torch.tensor([[[0.0, 0, 1]] * L] * W),
+        joint_active=torch.tensor([[True, True, False, False]] * W),
+        wrist_quat=torch.tensor([[1.0, 0, 0, 0]] * W),
+        d_trgt=torch.tensor([[0.0, 0, -1]] * W),
+        azimuth=z(W),
         elevation=z(W),
-    )  # fmt: skip
+    )
     base.update(kw)
     return GraspCommand(**base)
 
@@ -48,11 +74,16 @@ def make_cmd(**kw) -> GraspCommand:
 def ctx(action=None, prev=None) -> R.RewardContext:
     A = 7 + D
     return R.RewardContext(
-        action=torch.zeros(W, A) if action is None else action, prev_action=torch.zeros(W, A) if prev is None else prev,
-        obj_start=torch.zeros(W, 3), obj_mass=torch.ones(W), grasp_phase=torch.ones(W, dtype=torch.bool),
-        is_tip=torch.tensor([False, True, True]), is_thumb=torch.tensor([False, False, True]),
-        is_palm=torch.tensor([True, False, False]), control_dt=0.05,
-    )  # fmt: skip
+        action=torch.zeros(W, A) if action is None else action,
+        prev_action=torch.zeros(W, A) if prev is None else prev,
+        obj_start=torch.zeros(W, 3),
+        obj_mass=torch.ones(W),
+        grasp_phase=torch.ones(W, dtype=torch.bool),
+        is_tip=torch.tensor([False, True, True]),
+        is_thumb=torch.tensor([False, False, True]),
+        is_palm=torch.tensor([True, False, False]),
+        control_dt=0.05,
+    )
 
 
 CFG = RewardConfig()
@@ -105,8 +136,12 @@ def test_alpha_obj_and_mimic():
 
 
 def test_r_pen_unintended_and_off_template():
-    s = make_state(c=torch.tensor([[0.0, 0, 1], [0, 0, 0]]), f=torch.tensor([[0.0, 0, 10], [0, 0, 0]]),
-                   c_un=torch.tensor([[0.0, 0, 0], [1, 1, 0]]), f_un=torch.tensor([[0.0, 0, 0], [2.5, 0, 0]]))  # fmt: skip
+    s = make_state(
+        c=torch.tensor([[0.0, 0, 1], [0, 0, 0]]),
+        f=torch.tensor([[0.0, 0, 10], [0, 0, 0]]),
+        c_un=torch.tensor([[0.0, 0, 0], [1, 1, 0]]),
+        f_un=torch.tensor([[0.0, 0, 0], [2.5, 0, 0]]),
+    )
     p = R.r_pen(s, make_cmd(), CFG)
     assert p[0] == pytest.approx(1.0 * 1 + 0.5 * 1.0)  # link 2 touches the object but is not engaged
     assert p[1] == pytest.approx(0.5 * 2 + 0.5 * 0.5)  # two table contacts, one with 2.5 N
