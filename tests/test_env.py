@@ -121,3 +121,25 @@ def test_exploded_world_is_reset_and_counted(hand, objects):
     assert int(env.episode_length_buf[1]) == 0 and int(env.episode_length_buf[0]) == 4
     obs, rew, done, _ = env.step(torch.zeros(2, env.num_actions))
     assert torch.isfinite(env.sim.get("qvel")).all() and not done.any()
+
+
+def test_success_counts_exactly_3s_of_holding(hand, objects):
+    """60 lifted steps of 0.05 s are the paper's 3 s (float32 sums of 0.05 fall short of 3.0); 59 are not."""
+    env = make_env(hand, objects[:1], ["power_sphere"], num_envs=2)
+    force(env, tax=[0, 0], azimuth=[0.0, math.pi], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
+    o = env.scene.index.object_qpos
+    rest = float(env.obj_rest[0])
+    windows = [(20, 20 + 60), (20, 20 + 59)]  # steps of 0.05 s
+    for t in range(env.max_episode_length):
+        qpos = env.sim.get("qpos").clone()
+        lift = torch.tensor([lo <= t < hi for lo, hi in windows])
+        qpos[lift, o : o + 3] = torch.tensor([0.0, -0.22, rest + 0.08])  # away from the hands (at +-x)
+        env.sim.set("qpos", qpos, lift)
+        env.sim.set("qvel", torch.zeros_like(env.sim.get("qvel")), lift)
+        _, _, done, _ = env.step(torch.zeros(2, env.num_actions))
+        if t in (20 + 59, 20 + 60):  # the step after each window: the dropped object is below 5 cm again
+            assert env._stats["hold"][20 + 60 - t] == 0.0
+        if done.any():
+            break
+    assert t == env.max_episode_length - 1
+    assert env.last_episode["success"].tolist() == [1.0, 0.0]
