@@ -143,3 +143,21 @@ def test_success_counts_exactly_3s_of_holding(hand, objects):
             break
     assert t == env.max_episode_length - 1
     assert env.last_episode["success"].tolist() == [1.0, 0.0]
+
+
+def test_reward_phase_is_the_step_before_the_length_count(hand, objects, monkeypatch):
+    """The last grasp step (t = grasp_steps - 1) is rewarded as grasping; the first lift step is not."""
+    from grit_cli.task import rewards as R
+
+    env = make_env(hand, objects, num_envs=2)
+    seen = {}
+    compute = R.compute
+
+    def spy(s, ft, cmd, ctx, cfg):
+        seen["grasp_phase"] = ctx.grasp_phase.clone()
+        return compute(s, ft, cmd, ctx, cfg)
+
+    monkeypatch.setattr(R, "compute", spy)
+    env.episode_length_buf[:] = torch.tensor([env.grasp_steps - 1, env.grasp_steps])
+    env.step(torch.zeros(2, env.num_actions))
+    assert seen["grasp_phase"].tolist() == [True, False]

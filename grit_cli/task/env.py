@@ -301,6 +301,7 @@ class GraspEnv:
         target_quat = quat_normalize(quat_mul(s.wrist_quat, dq))
         t = self.episode_length_buf
         lifting = (t >= self.grasp_steps) & (t < self.grasp_steps + self.lift_steps)
+        grasp_phase = t < self.grasp_steps  # now: t is episode_length_buf, incremented in place below
         target_pos[:, 2] += lifting.float() * (ep.lift_height / max(self.lift_steps, 1))
         q_target = torch.minimum(
             torch.maximum(s.q + ac.joint_scale * a[:, 7:], self.q_limits[:, 0]), self.q_limits[:, 1]
@@ -320,7 +321,7 @@ class GraspEnv:
         self.episode_length_buf += 1
         ctx = R.RewardContext(
             action=self.action, prev_action=self.prev_action, obj_start=self.obj_start,
-            obj_mass=self.obj_mass, grasp_phase=t < self.grasp_steps, control_dt=ep.control_dt,
+            obj_mass=self.obj_mass, grasp_phase=grasp_phase, control_dt=ep.control_dt,
             **self._ctx_static,
         )  # fmt: skip
         terms = R.compute(s, ft, self.cmd, ctx, cfg.reward)
