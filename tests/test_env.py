@@ -161,3 +161,25 @@ def test_reward_phase_is_the_step_before_the_length_count(hand, objects, monkeyp
     env.episode_length_buf[:] = torch.tensor([env.grasp_steps - 1, env.grasp_steps])
     env.step(torch.zeros(2, env.num_actions))
     assert seen["grasp_phase"].tolist() == [True, False]
+
+
+def test_success_hold_between_steps_needs_the_next_whole_step(hand, objects):
+    """success_hold 0.27 s with 0.05 s steps: 5 lifted steps (0.25 s) are too few, 6 are enough."""
+    from grit_cli.task.config import EpisodeConfig
+
+    ep = EpisodeConfig(grasp_time=0.25, lift_time=0.25, hold_time=0.5, success_hold=0.27)
+    env = make_env(hand, objects[:1], ["power_sphere"], num_envs=2, cfg=TaskConfig(episode=ep))
+    force(env, tax=[0, 0], azimuth=[0.0, math.pi], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
+    o = env.scene.index.object_qpos
+    rest = float(env.obj_rest[0])
+    windows = [(2, 2 + 6), (2, 2 + 5)]
+    for t in range(env.max_episode_length):
+        qpos = env.sim.get("qpos").clone()
+        lift = torch.tensor([lo <= t < hi for lo, hi in windows])
+        qpos[lift, o : o + 3] = torch.tensor([0.0, -0.22, rest + 0.08])
+        env.sim.set("qpos", qpos, lift)
+        env.sim.set("qvel", torch.zeros_like(env.sim.get("qvel")), lift)
+        _, _, done, _ = env.step(torch.zeros(2, env.num_actions))
+        if done.any():
+            break
+    assert env.last_episode["success"].tolist() == [1.0, 0.0]

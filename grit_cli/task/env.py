@@ -331,8 +331,9 @@ class GraspEnv:
         lifted = (height >= ep.success_height) & ~failed
         st = self._stats
         st["hold"].copy_(torch.where(lifted, st["hold"] + ep.control_dt, torch.zeros_like(st["hold"])))
-        # half a step of slack: a float32 sum of 60 x 0.05 s is 2.9999983, short of 3.0
-        self._success |= st["hold"] >= ep.success_hold - 0.5 * ep.control_dt
+        # the steps success_hold takes, less half a step: a float32 sum of 60 x 0.05 s is 2.9999983
+        need = math.ceil(ep.success_hold / ep.control_dt - 1e-6) - 0.5
+        self._success |= st["hold"] >= need * ep.control_dt
         hf = lifted.float()
         st["prec_num"] += hf * (s.c * self.cmd.b).sum(-1)
         st["prec_den"] += hf * s.c.sum(-1)
