@@ -47,7 +47,9 @@ PER_OBJECT_FIELDS = (
 CPU_ONLY_FIELDS = ("geom_contype", "geom_conaffinity", "geom_sameframe", "body_sameframe", "body_simple")
 
 
-def per_object_fields(master: mujoco.MjModel, models: Sequence[mujoco.MjModel]) -> dict[str, np.ndarray]:
+def per_object_fields(
+    master: mujoco.MjModel, models: Sequence[mujoco.MjModel], switchable: np.ndarray | None = None
+) -> dict[str, np.ndarray]:
     """Stack the per-object models' fields, (nobject, ...); mesh ids are remapped into `master`'s meshes."""
     master_mesh = {master.mesh(i).name: i for i in range(master.nmesh)}
     is_mesh = master.geom_type == mujoco.mjtGeom.mjGEOM_MESH
@@ -60,7 +62,10 @@ def per_object_fields(master: mujoco.MjModel, models: Sequence[mujoco.MjModel]) 
                 v = np.array(
                     [master_mesh[mm.mesh(d).name] if is_mesh[g] and d >= 0 else d for g, d in enumerate(v)]
                 )
+                # only the object's hull geoms are switched off; the hand's visual meshes stay visible
                 off = is_mesh & (mm.geom_contype == 0) & (mm.geom_conaffinity == 0)
+                if switchable is not None:
+                    off &= switchable
                 v[off] = -1
             rows.append(v)
         out[name] = np.stack(rows)

@@ -234,7 +234,7 @@ def build_scene(hand: HandDescription, objects: Sequence, cfg: PhysicsConfig | N
         models.append(spec.compile())
     return Scene(
         master=master,
-        fields=per_object_fields(master, models),
+        fields=per_object_fields(master, models, master.geom_bodyid == master.body(OBJECT_BODY).id),
         index=_index(master, hand),
         nhull=nhull,
         object_names=tuple(o.name for o in objects),
