@@ -35,6 +35,25 @@ def force(env, **values):
     env.state, env.features = env._observe()
 
 
+def lift_kinematically(env, windows, on_step=None) -> int:
+    """Hold world w's object 8 cm above its rest, away from the hands (at +-x), during steps windows[w];
+    run until an episode ends; `on_step(t)` runs after each step. Returns the last step index."""
+    o = env.scene.index.object_qpos
+    rest = float(env.obj_rest[0])
+    for t in range(env.max_episode_length):
+        qpos = env.sim.get("qpos").clone()
+        lift = torch.tensor([lo <= t < hi for lo, hi in windows])
+        qpos[lift, o : o + 3] = torch.tensor([0.0, -0.22, rest + 0.08])
+        env.sim.set("qpos", qpos, lift)
+        env.sim.set("qvel", torch.zeros_like(env.sim.get("qvel")), lift)
+        _, _, done, _ = env.step(torch.zeros(env.num_envs, env.num_actions))
+        if on_step is not None:
+            on_step(t)
+        if done.any():
+            return t
+    return t
+
+
 def test_observations_have_the_documented_blocks_and_are_finite(hand, objects):
     env = make_env(hand, objects)
     obs = env.get_observations()
@@ -87,20 +106,11 @@ def test_success_needs_the_object_5cm_up_for_3s(hand, objects):
     """Lift the object kinematically: 3.5 s above 8 cm succeeds, 2 s does not, and a drop resets the timer."""
     env = make_env(hand, objects[:1], ["power_sphere"], num_envs=2)
     force(env, tax=[0, 0], azimuth=[0.0, math.pi], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
-    o = env.scene.index.object_qpos
-    rest = float(env.obj_rest[0])
-    windows = [(20, 20 + 70), (20, 20 + 40)]  # steps of 0.05 s
-    for t in range(env.max_episode_length):
-        qpos = env.sim.get("qpos").clone()
-        lift = torch.tensor([lo <= t < hi for lo, hi in windows])
-        qpos[lift, o : o + 3] = torch.tensor([0.0, -0.22, rest + 0.08])  # away from the hands (at +-x)
-        env.sim.set("qpos", qpos, lift)
-        env.sim.set("qvel", torch.zeros_like(env.sim.get("qvel")), lift)
-        _, _, done, _ = env.step(torch.zeros(2, env.num_actions))
+    def check(t):
         if t == 20 + 50:
             assert not env._success.any(), "2.5 s of holding is not yet a success"
-        if done.any():
-            break
+
+    t = lift_kinematically(env, [(20, 20 + 70), (20, 20 + 40)], check)  # steps of 0.05 s
     assert t == env.max_episode_length - 1
     assert env.last_episode["success"].tolist() == [1.0, 0.0]
     assert env.last_episode["lift_height"][0] > 0.06  # 8 cm, less what gravity takes within a step
@@ -127,20 +137,11 @@ def test_success_counts_exactly_3s_of_holding(hand, objects):
     """60 lifted steps of 0.05 s are the paper's 3 s (float32 sums of 0.05 fall short of 3.0); 59 are not."""
     env = make_env(hand, objects[:1], ["power_sphere"], num_envs=2)
     force(env, tax=[0, 0], azimuth=[0.0, math.pi], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
-    o = env.scene.index.object_qpos
-    rest = float(env.obj_rest[0])
-    windows = [(20, 20 + 60), (20, 20 + 59)]  # steps of 0.05 s
-    for t in range(env.max_episode_length):
-        qpos = env.sim.get("qpos").clone()
-        lift = torch.tensor([lo <= t < hi for lo, hi in windows])
-        qpos[lift, o : o + 3] = torch.tensor([0.0, -0.22, rest + 0.08])  # away from the hands (at +-x)
-        env.sim.set("qpos", qpos, lift)
-        env.sim.set("qvel", torch.zeros_like(env.sim.get("qvel")), lift)
-        _, _, done, _ = env.step(torch.zeros(2, env.num_actions))
+    def check(t):
         if t in (20 + 59, 20 + 60):  # the step after each window: the dropped object is below 5 cm again
             assert env._stats["hold"][20 + 60 - t] == 0.0
-        if done.any():
-            break
+
+    t = lift_kinematically(env, [(20, 20 + 60), (20, 20 + 59)], check)  # steps of 0.05 s
     assert t == env.max_episode_length - 1
     assert env.last_episode["success"].tolist() == [1.0, 0.0]
 
@@ -170,16 +171,5 @@ def test_success_hold_between_steps_needs_the_next_whole_step(hand, objects):
     ep = EpisodeConfig(grasp_time=0.25, lift_time=0.25, hold_time=0.5, success_hold=0.27)
     env = make_env(hand, objects[:1], ["power_sphere"], num_envs=2, cfg=TaskConfig(episode=ep))
     force(env, tax=[0, 0], azimuth=[0.0, math.pi], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
-    o = env.scene.index.object_qpos
-    rest = float(env.obj_rest[0])
-    windows = [(2, 2 + 6), (2, 2 + 5)]
-    for t in range(env.max_episode_length):
-        qpos = env.sim.get("qpos").clone()
-        lift = torch.tensor([lo <= t < hi for lo, hi in windows])
-        qpos[lift, o : o + 3] = torch.tensor([0.0, -0.22, rest + 0.08])
-        env.sim.set("qpos", qpos, lift)
-        env.sim.set("qvel", torch.zeros_like(env.sim.get("qvel")), lift)
-        _, _, done, _ = env.step(torch.zeros(2, env.num_actions))
-        if done.any():
-            break
+    lift_kinematically(env, [(2, 2 + 6), (2, 2 + 5)])
     assert env.last_episode["success"].tolist() == [1.0, 0.0]
