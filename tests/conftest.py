@@ -70,3 +70,23 @@ def tiny_ycb_set(tmp_path_factory, ycb_dir) -> Path:
         write_object_set(tmp / ASSETS.files[0], "tiny_ycb", assets, {})
         write_manifest(tmp, ASSETS, {"objects": list(TINY_YCB)})
     return folder
+
+
+def ray_to_bodies(m, d, bodies, start, direction) -> float:
+    """Distance along a ray to the nearest colliding geom of `bodies` (ids), by MuJoCo's own ray tests."""
+    import mujoco
+    import numpy as np
+
+    best = np.inf
+    for g in range(m.ngeom):
+        if m.geom_bodyid[g] not in bodies or not m.geom_contype[g]:
+            continue
+        if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH:
+            dist = mujoco.mj_rayMesh(m, d, g, start, direction)
+        else:
+            dist = mujoco.mju_rayGeom(
+                d.geom_xpos[g], d.geom_xmat[g], m.geom_size[g], start, direction, m.geom_type[g]
+            )
+        if dist >= 0:
+            best = min(best, dist)
+    return best

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import run_grit
+from conftest import ray_to_bodies, run_grit
 
 mujoco = pytest.importorskip("mujoco")
 
@@ -101,23 +101,8 @@ def test_pad_sites_sit_on_their_link_surface_facing_out(hand):
     for lk, site in zip(hand.link_specs, hand.pad_sites, strict=True):
         s = m.site(site).id
         p, n = d.site_xpos[s], d.site_xmat[s].reshape(3, 3)[:, 2]
-        gap = _ray_to_body(m, d, m.body(lk.body).id, p + 0.005 * n, -n)
+        gap = ray_to_bodies(m, d, {m.body(lk.body).id}, p + 0.005 * n, -n)
         assert gap == pytest.approx(0.005, abs=3e-4), lk.key  # on the surface, +z pointing outwards
-
-
-def _ray_to_body(m, d, body, start, direction) -> float:
-    best = np.inf
-    for g in range(m.ngeom):
-        if m.geom_bodyid[g] != body or not m.geom_contype[g]:
-            continue
-        if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH:
-            dist = mujoco.mj_rayMesh(m, d, g, start, direction)
-        else:
-            dist = mujoco.mju_rayGeom(d.geom_xpos[g], d.geom_xmat[g], m.geom_size[g], start, direction,
-                                      m.geom_type[g])  # fmt: skip
-        if dist >= 0:
-            best = min(best, dist)
-    return best
 
 
 def test_open_hand_does_not_penetrate_itself(hand):

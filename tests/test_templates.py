@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ROOT, run_grit
+from conftest import ROOT, ray_to_bodies, run_grit
 
 mujoco = pytest.importorskip("mujoco")
 
@@ -63,25 +63,10 @@ def test_contact_points_lie_on_their_links_with_outward_normals(hand, templates)
         hand.set_q(m, d, t.q_ref)  # the hand root sits at the origin: hand frame = world frame
         for i in np.flatnonzero(t.b):
             assert np.linalg.norm(t.n[i]) == pytest.approx(1.0, abs=1e-5)
-            gap = _ray_to_link(hand, m, d, i, t.p[i] + 0.005 * t.n[i], -t.n[i])
+            bodies = {m.body(b).id for b in hand.link_bodies[i]}
+            gap = ray_to_bodies(m, d, bodies, t.p[i] + 0.005 * t.n[i], -t.n[i])
             assert gap == pytest.approx(0.005, abs=5e-4), (t.slug, hand.link_keys[i])
         assert np.all(t.p[~t.b] == 0) and np.all(t.n[~t.b] == 0)
-
-
-def _ray_to_link(hand, m, d, link, start, direction) -> float:
-    bodies = {m.body(b).id for b in hand.link_bodies[link]}
-    best = np.inf
-    for g in range(m.ngeom):
-        if m.geom_bodyid[g] not in bodies or not m.geom_contype[g]:
-            continue
-        if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH:
-            dist = mujoco.mj_rayMesh(m, d, g, start, direction)
-        else:
-            dist = mujoco.mju_rayGeom(d.geom_xpos[g], d.geom_xmat[g], m.geom_size[g], start, direction,
-                                      m.geom_type[g])  # fmt: skip
-        if dist >= 0:
-            best = min(best, dist)
-    return best
 
 
 def test_pad_opposition_thumb_pad_faces_the_opposing_pads(hand, templates):
