@@ -35,13 +35,39 @@ def _sync(device: torch.device) -> None:
         torch.cuda.synchronize(device)
 
 
+def bare_physics(sim):
+    """The bare physics of one env step: `nsubsteps` mujoco_warp.step (one CUDA graph), or the cpu step."""
+    if sim.name != "warp":
+        return sim.step
+    wp, graph = sim.wp, None
+
+    def substeps():
+        for _ in range(sim.nsubsteps):
+            sim.mjw.step(sim.m, sim.d)
+
+    def step():
+        nonlocal graph
+        with sim._scope():
+            if not sim._use_graph:
+                substeps()
+                return
+            if graph is None:
+                with wp.ScopedCapture(device=sim.wp_device) as cap:
+                    substeps()
+                graph = cap.graph
+            wp.capture_launch(graph)
+
+    return step
+
+
 def bench_one(env, steps: int, warmup: int) -> dict[str, float]:
-    """Time `steps` full env steps and `steps` bare backend steps of the same env."""
+    """Time `steps` full env steps and `steps` bare physics steps of the same model and state."""
     W, sub = env.num_envs, env.sim.nsubsteps
     a = torch.zeros(W, env.num_actions, device=env.device)
+    bare = bare_physics(env.sim)
     for _ in range(warmup):
         env.step(a.uniform_(-1, 1))
-        env.sim.step()
+        bare()
     _sync(env.device)
     t0 = time.perf_counter()
     for _ in range(steps):
@@ -50,7 +76,7 @@ def bench_one(env, steps: int, warmup: int) -> dict[str, float]:
     t_env = time.perf_counter() - t0
     t0 = time.perf_counter()
     for _ in range(steps):
-        env.sim.step()
+        bare()
     _sync(env.device)
     t_bare = time.perf_counter() - t0
     return {

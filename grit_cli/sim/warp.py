@@ -103,34 +103,36 @@ class WarpBackend(Backend):
             m = mask.to(view.device).reshape(-1, *([1] * (view.ndim - 1)))
             view.copy_(torch.where(m, value, view))
 
-    def _substeps(self) -> None:
+    def _step_and_kinematics(self) -> None:
         for _ in range(self.nsubsteps):
             self.mjw.step(self.m, self.d)
+        self._kinematics()  # poses, sites, actuator lengths at the new state, as the cpu backend leaves them
 
     def step(self) -> None:
         with self._scope():
             if not self._use_graph:
-                self._substeps()
-                self.kinematics()
+                self._step_and_kinematics()
                 return
-            if self._graph is None:
+            if self._graph is None:  # one graph launch per env step: substeps and kinematics
                 with self.wp.ScopedCapture(device=self.wp_device) as cap:
-                    self._substeps()
+                    self._step_and_kinematics()
                 self._graph = cap.graph
             self.wp.capture_launch(self._graph)
-        self.kinematics()  # poses, sites, actuator lengths at the new state, as the cpu backend leaves them
 
     def forward(self) -> None:
         with self._scope():
             self.mjw.forward(self.m, self.d)
 
+    def _kinematics(self) -> None:
+        self.mjw.kinematics(self.m, self.d)
+        self.mjw.com_pos(self.m, self.d)
+        self.mjw.tendon(self.m, self.d)
+        self.mjw.transmission(self.m, self.d)
+
     def kinematics(self, mask: torch.Tensor | None = None) -> None:
         # every world (a mask would need a host round trip): cheap next to the physics substeps
         with self._scope():
-            self.mjw.kinematics(self.m, self.d)
-            self.mjw.com_pos(self.m, self.d)
-            self.mjw.tendon(self.m, self.d)
-            self.mjw.transmission(self.m, self.d)
+            self._kinematics()
 
     def rays(self, pnt: torch.Tensor, vec: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         wp = self.wp
