@@ -28,7 +28,8 @@ def make_env(hand, objects, names="all", num_envs=4, cfg=None, seed=0):
 
 def force(env, **values):
     env.forced = {
-        k: torch.as_tensor(v, dtype=torch.long if k == "tax" else torch.float32) for k, v in values.items()
+        k: torch.as_tensor(v, dtype=torch.long if k in ("tax", "trial") else torch.float32)
+        for k, v in values.items()
     }
     env.reset(torch.ones(env.num_envs, dtype=torch.bool))
     env.sim.kinematics()
@@ -173,3 +174,18 @@ def test_success_hold_between_steps_needs_the_next_whole_step(hand, objects):
     force(env, tax=[0, 0], azimuth=[0.0, math.pi], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
     lift_kinematically(env, [(2, 2 + 6), (2, 2 + 5)])
     assert env.last_episode["success"].tolist() == [1.0, 0.0]
+
+
+def test_a_keyed_trial_starts_the_same_in_any_world(hand, objects):
+    """Eval keys each trial's random start (wrist offset, standoff, roll) by its index: the start
+    does not depend on which world, batch or shard runs it. Worlds 0 and 2 hold the same object."""
+    env = make_env(hand, objects, names=["tripod"], num_envs=4)
+    h = env.scene.index.hand_qpos
+    force(env, azimuth=[0.5] * 4, elevation=[0.3] * 4, yaw=[0.0] * 4, trial=[11, 5, 42, 7])
+    first = env.sim.get("qpos")[:, h : h + 7].clone()
+    force(env, azimuth=[0.5] * 4, elevation=[0.3] * 4, yaw=[0.0] * 4, trial=[42, 6, 11, 8])
+    second = env.sim.get("qpos")[:, h : h + 7].clone()
+    torch.testing.assert_close(first[0], second[2])
+    torch.testing.assert_close(first[2], second[0])
+    assert (first[0] - first[2]).abs().max() > 1e-3  # different trials start differently
+    assert (first[1] - second[1]).abs().max() > 1e-3

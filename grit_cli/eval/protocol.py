@@ -144,13 +144,16 @@ def run_protocol(
     az_of = torch.as_tensor(
         trials["direction"] * (2 * math.pi / cfg.directions), dtype=torch.float32, device=dev
     )
+    # a trial's random start (wrist offset, standoff, roll) is keyed by the seed and its index
+    key_of = torch.as_tensor(trials["index"], dtype=torch.long, device=dev) + seed * 1_000_003
     worlds = torch.arange(W, device=dev)
     el = torch.full((W,), math.radians(cfg.elevation_deg), device=dev)
     yaw = torch.full((W,), math.radians(cfg.object_yaw_deg), device=dev)
 
     def force(rows: torch.Tensor) -> None:
         safe = rows.clamp_min(0)  # idle worlds (row -1) repeat a valid command; their results are dropped
-        env.forced = {"tax": tax_of[safe], "azimuth": az_of[safe], "elevation": el, "yaw": yaw}
+        env.forced = {"tax": tax_of[safe], "azimuth": az_of[safe], "elevation": el, "yaw": yaw,
+                      "trial": key_of[safe]}
 
     cur = queue[:, 0].clone()
     force(cur)

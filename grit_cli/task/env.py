@@ -194,8 +194,18 @@ class GraspEnv:
 
     # ------------------------------------------------------------------ resets
 
-    def _uniform(self, lo: float, hi: float, n: int) -> torch.Tensor:
-        return lo + (hi - lo) * torch.rand(n, generator=self.gen, device=self.device)
+    def _uniform(self, lo: float, hi: float, n: int, draw: int = 0) -> torch.Tensor:
+        """U(lo, hi) per world: from the env's generator, or keyed by `forced["trial"]` (eval).
+
+        A keyed draw depends only on (trial key, draw), so a trial starts the same way whatever
+        world, batch or shard runs it.
+        """
+        trial = self.forced.get("trial")
+        if trial is None:
+            u = torch.rand(n, generator=self.gen, device=self.device)
+        else:
+            u = _hash_uniform(trial.to(self.device), draw)
+        return lo + (hi - lo) * u
 
     def reset(self, mask: torch.Tensor) -> None:
         """Start new episodes in the masked worlds: command, object pose, wrist pose, open hand."""
@@ -205,11 +215,11 @@ class GraspEnv:
             tax = torch.randint(len(self.templates), (W,), generator=self.gen, device=dev)
         az = self.forced.get("azimuth")
         if az is None:
-            az = self._uniform(0.0, 2 * math.pi, W)
+            az = self._uniform(0.0, 2 * math.pi, W, 1)
         el = self.forced.get("elevation")
         if el is None:
-            el = self._uniform(*(math.radians(x) for x in rc.elevation_deg), W)
-        roll = self._uniform(-math.radians(rc.roll_deg), math.radians(rc.roll_deg), W)
+            el = self._uniform(*(math.radians(x) for x in rc.elevation_deg), W, 2)
+        roll = self._uniform(-math.radians(rc.roll_deg), math.radians(rc.roll_deg), W, 3)
         d = sphere_direction(az, el)  # from the wrist toward the object
         # fingers across the approach direction, thumb side up: the grasp a person makes from that side
         up = self._up.expand(W, 3)
@@ -221,7 +231,7 @@ class GraspEnv:
         wq = quat_mul(quat_from_axis_angle(d, roll), wq)
         self.cmd.assign(mask, self.templates, tax, wq, d, az, el)
         # object at rest, random yaw
-        yaw = self._uniform(0.0, 2 * math.pi, W) if rc.yaw else torch.zeros(W, device=dev)
+        yaw = self._uniform(0.0, 2 * math.pi, W, 4) if rc.yaw else torch.zeros(W, device=dev)
         if "yaw" in self.forced:
             yaw = self.forced["yaw"]
         oq = quat_from_axis_angle(up, yaw)
@@ -229,9 +239,9 @@ class GraspEnv:
         op[:, 2] = self.obj_rest
         # wrist: palm centre backed off from the object along -d, plus noise, kept above the table
         palm_offset = self._palm_offset
-        standoff = self._uniform(*rc.standoff, W)
+        standoff = self._uniform(*rc.standoff, W, 5)
         palm = op - d * (self.obj_radius + standoff)[:, None]
-        noise = (torch.rand(W, 3, generator=self.gen, device=dev) * 2 - 1) * rc.position_noise
+        noise = torch.stack([self._uniform(-1.0, 1.0, W, 6 + k) for k in range(3)], -1) * rc.position_noise
         wp = palm - quat_apply(wq, palm_offset.expand(W, 3)) + noise
         wp[:, 2] = wp[:, 2].clamp(min=rc.min_wrist_height)
         qpos = self.qpos_open.expand(W, -1).clone()
@@ -404,3 +414,21 @@ def _sanitize(s: GraspState, ft: Features, failed: torch.Tensor) -> tuple[GraspS
     s = GraspState(**{f.name: clean(getattr(s, f.name)) for f in dataclasses.fields(s)})
     ft = Features(**{f.name: clean(getattr(ft, f.name)) for f in dataclasses.fields(ft)})
     return s, ft
+
+
+_M32 = 0xFFFFFFFF
+
+
+def _hash32(x: torch.Tensor) -> torch.Tensor:
+    """An integer hash on the low 32 bits of int64 values (products stay below 2**63)."""
+    x = x & _M32
+    x = ((x >> 16) ^ x) * 0x45D9F3B & _M32
+    x = ((x >> 16) ^ x) * 0x45D9F3B & _M32
+    return (x >> 16) ^ x
+
+
+def _hash_uniform(key: torch.Tensor, draw: int) -> torch.Tensor:
+    """U[0, 1) from (key, draw), the same on every device."""
+    k = key.long()
+    h = _hash32(_hash32(k) ^ _hash32(k >> 32) * 31 ^ (draw * 0x9E3779B1 & _M32))
+    return (h >> 8).float() / float(1 << 24)
