@@ -47,7 +47,7 @@ def warp_devices() -> list[str]:
 
         import warp as wp
 
-        wp.config.quiet = True
+        wp.config.log_level = wp.LOG_WARNING
         with contextlib.redirect_stdout(io.StringIO()):  # warp prints its banner on stdout
             wp.init()
         return [str(d) for d in wp.get_devices()]

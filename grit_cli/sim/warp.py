@@ -42,7 +42,7 @@ class WarpBackend(Backend):
         import warp as wp
 
         self.mjw, self.wp = mjw, wp
-        wp.config.quiet = True
+        wp.config.log_level = wp.LOG_WARNING  # no per-module load lines (warp 1.19 has no config.quiet)
         with contextlib.redirect_stdout(io.StringIO()):
             wp.init()
         self.wp_device = wp.get_device(device)
