@@ -9,6 +9,7 @@ that is never timed.
 from __future__ import annotations
 
 import dataclasses
+import os
 import time
 
 import torch
@@ -101,12 +102,14 @@ def run_env_bench(opts: EnvBenchOptions) -> list[dict[str, float]]:
     objects = list(load_object_set(opts.objects))
     rows = []
     for n in opts.num_envs:
-        console.log(f"bench env: {opts.backend} on {opts.device}, {n} worlds, {len(objects)} objects")
+        where = opts.device if opts.backend == "warp" else "the cpu"
+        console.log(f"bench env: {opts.backend} on {where}, {n} worlds, {len(objects)} objects")
         t0 = time.perf_counter()
         env = GraspEnv(hand, templates, objects, num_envs=n, backend=opts.backend, device=opts.device)
         build = time.perf_counter() - t0
         row = bench_one(env, opts.steps, opts.warmup)
-        row.update(backend=opts.backend, device=opts.device, build_s=build)
+        device = opts.device if opts.backend == "warp" else f"cpu ({os.cpu_count()} cores)"
+        row.update(backend=opts.backend, device=device, build_s=build)
         rows.append(row)
         console.log(
             f"  env {row['env_steps_per_s']:,.0f} steps/s "

@@ -20,7 +20,7 @@ def register(app: typer.Typer) -> None:
     def env(
         objects: Annotated[str, typer.Option(help="Object set: a name under objects/ or a folder.")] = "ycb",
         backend: Annotated[str, typer.Option(help="warp (MuJoCo Warp) or cpu (mujoco.batch).")] = "warp",
-        device: Annotated[str, typer.Option(help="warp device: cuda:0, cpu.")] = "cuda:0",
+        device: Annotated[str, typer.Option(help="warp device: cuda:0 or cpu.")] = "cuda:0",
         num_envs: Annotated[str, typer.Option(help="Comma-separated world counts.")] = "1024,4096,16384",
         steps: Annotated[int, typer.Option(help="Timed steps per world count.")] = 50,
         out: Annotated[Path | None, typer.Option(help="Also write the rows as JSON here.")] = None,
