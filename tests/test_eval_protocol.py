@@ -126,3 +126,20 @@ def test_protocol_measures_what_the_environment_reports(env_parts):
             assert c["mje"][row] == pytest.approx(ep["mje"], nan_ok=True)
     assert (c["lift_height"] > 0.001).any()  # the scripted grasp touches and moves the boxes
     assert torch.isfinite(env.get_observations()["policy"]).all()
+
+
+def test_a_trial_gives_the_same_result_whatever_world_count_runs_it(env_parts):
+    """Trials are keyed by index: 12 trials dealt onto 2 or 6 worlds start alike and end alike."""
+    from grit_cli.task.env import GraspEnv
+
+    hand, templates, objects = env_parts
+    cfg = ProtocolConfig(directions=2, trials=3, elevation_deg=60.0)
+    trials = make_trials([[0], [0]], cfg)
+    out = []
+    for worlds in (2, 6):
+        env = GraspEnv(hand, templates, objects, cfg=SHORT, num_envs=worlds, seed=0)
+        out.append(run_protocol(env, ReachClosePolicy(), trials, cfg, seed=5).columns)
+    a, b = out
+    assert a["world"].max() == 1 and b["world"].max() > 1  # the trials really ran on other worlds
+    for k in ("lift_height", "length", "success"):
+        np.testing.assert_allclose(a[k], b[k], atol=1e-4, err_msg=k)
