@@ -189,3 +189,19 @@ def test_a_keyed_trial_starts_the_same_in_any_world(hand, objects):
     torch.testing.assert_close(first[2], second[0])
     assert (first[0] - first[2]).abs().max() > 1e-3  # different trials start differently
     assert (first[1] - second[1]).abs().max() > 1e-3
+
+
+def test_after_the_grasp_phase_the_wrist_rises_whatever_the_policy_does(hand, objects):
+    """The lift is scripted: wrist actions (here: pushing down along every axis) no longer move the
+    wrist after the grasp phase, so a policy cannot earn contact reward by pinning the object down."""
+    env = make_env(hand, objects, names=["power_sphere"], num_envs=2)
+    a = torch.zeros(env.num_envs, env.num_actions)
+    a[:, :3] = -1.0
+    z = []
+    for t in range(env.grasp_steps + env.lift_steps + 5):
+        if t == env.grasp_steps:
+            z0 = env.state.wrist_pos[:, 2].clone()
+        env.step(a)
+        z.append(env.state.wrist_pos[:, 2].clone())
+    rise = z[-1] - z0
+    torch.testing.assert_close(rise, torch.full_like(rise, env.cfg.episode.lift_height), atol=0.02, rtol=0)

@@ -169,6 +169,8 @@ class GraspEnv:
         self.action = torch.zeros(W, A, device=dev)
         self.prev_action = torch.zeros(W, A, device=dev)
         self.obj_start = torch.zeros(W, 3, device=dev)
+        self.hold_pos = torch.zeros(W, 3, device=dev)  # wrist pose at the end of the grasp phase
+        self.hold_quat = torch.zeros(W, 4, device=dev)
         self.episode_length_buf = torch.zeros(W, dtype=torch.long, device=dev)
         self.grasp_steps = round(ep.grasp_time / ep.control_dt)
         self.lift_steps = round(ep.lift_time / ep.control_dt)
@@ -260,6 +262,9 @@ class GraspEnv:
         self.action.masked_fill_(m1, 0.0)
         self.prev_action.masked_fill_(m1, 0.0)
         self.obj_start.copy_(torch.where(m1, op, self.obj_start))
+        # an episode started past its grasp phase (random episode starts) lifts from its initial pose
+        self.hold_pos.copy_(torch.where(m1, wp, self.hold_pos))
+        self.hold_quat.copy_(torch.where(m1, wq, self.hold_quat))
         self.episode_length_buf.masked_fill_(mask, 0)
         for v in self._stats.values():
             v.masked_fill_(mask, 0.0)
@@ -310,9 +315,18 @@ class GraspEnv:
         target_pos = s.wrist_pos + quat_apply(s.wrist_quat, ac.wrist_pos_scale * a[:, :3])
         target_quat = quat_normalize(quat_mul(s.wrist_quat, dq))
         t = self.episode_length_buf
-        lifting = (t >= self.grasp_steps) & (t < self.grasp_steps + self.lift_steps)
         grasp_phase = t < self.grasp_steps  # now: t is episode_length_buf, incremented in place below
-        target_pos[:, 2] += lifting.float() * (ep.lift_height / max(self.lift_steps, 1))
+        # after the grasp phase the wrist follows the scripted lift from where the grasp left it and
+        # the policy moves only the fingers: it cannot cancel the lift by pressing the object down
+        start = (t == self.grasp_steps)[:, None]
+        self.hold_pos.copy_(torch.where(start, s.wrist_pos, self.hold_pos))
+        self.hold_quat.copy_(torch.where(start, s.wrist_quat, self.hold_quat))
+        risen = (t - self.grasp_steps + 1).clamp(0, self.lift_steps).float() / max(self.lift_steps, 1)
+        scripted = self.hold_pos.clone()
+        scripted[:, 2] += ep.lift_height * risen
+        after = ~grasp_phase[:, None]
+        target_pos = torch.where(after, scripted, target_pos)
+        target_quat = torch.where(after, self.hold_quat, target_quat)
         q_target = torch.minimum(
             torch.maximum(s.q + ac.joint_scale * a[:, 7:], self.q_limits[:, 0]), self.q_limits[:, 1]
         )
