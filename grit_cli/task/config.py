@@ -16,7 +16,8 @@ RewardName = Literal["grit", "naive-sum", "rdg", "graspxl"]
 
 @dataclasses.dataclass(frozen=True)
 class EpisodeConfig:
-    """Phases: approach and grasp, then lift (the wrist target rises), then hold."""
+    """Phases: approach and grasp (the policy moves wrist and fingers), then lift (the wrist target rises
+    from where the grasp left it; the policy moves only the fingers), then hold."""
 
     control_dt: float = 0.05
     """Policy period in seconds (20 Hz; physics substeps = control_dt / timestep)."""
