@@ -197,11 +197,9 @@ def test_after_the_grasp_phase_the_wrist_rises_whatever_the_policy_does(hand, ob
     env = make_env(hand, objects, names=["power_sphere"], num_envs=2)
     a = torch.zeros(env.num_envs, env.num_actions)
     a[:, :3] = -1.0
-    z = []
     for t in range(env.grasp_steps + env.lift_steps + 5):
         if t == env.grasp_steps:
             z0 = env.state.wrist_pos[:, 2].clone()
         env.step(a)
-        z.append(env.state.wrist_pos[:, 2].clone())
-    rise = z[-1] - z0
+    rise = env.state.wrist_pos[:, 2] - z0
     torch.testing.assert_close(rise, torch.full_like(rise, env.cfg.episode.lift_height), atol=0.02, rtol=0)

@@ -36,36 +36,11 @@ def _sync(device: torch.device) -> None:
         torch.cuda.synchronize(device)
 
 
-def bare_physics(sim):
-    """The bare physics of one env step: `nsubsteps` mujoco_warp.step (one CUDA graph), or the cpu step."""
-    if sim.name != "warp":
-        return sim.step
-    wp, graph = sim.wp, None
-
-    def substeps():
-        for _ in range(sim.nsubsteps):
-            sim.mjw.step(sim.m, sim.d)
-
-    def step():
-        nonlocal graph
-        with sim._scope():
-            if not sim._use_graph:
-                substeps()
-                return
-            if graph is None:
-                with wp.ScopedCapture(device=sim.wp_device) as cap:
-                    substeps()
-                graph = cap.graph
-            wp.capture_launch(graph)
-
-    return step
-
-
 def bench_one(env, steps: int, warmup: int) -> dict[str, float]:
     """Time `steps` full env steps and `steps` bare physics steps of the same model and state."""
     W, sub = env.num_envs, env.sim.nsubsteps
     a = torch.zeros(W, env.num_actions, device=env.device)
-    bare = bare_physics(env.sim)
+    bare = env.sim.physics_step
     for _ in range(warmup):
         env.step(a.uniform_(-1, 1))
         bare()
@@ -101,14 +76,13 @@ def run_env_bench(opts: EnvBenchOptions) -> list[dict[str, float]]:
     templates = load_templates(hand, "all")
     objects = list(load_object_set(opts.objects))
     rows = []
+    device = opts.device if opts.backend == "warp" else f"cpu ({os.cpu_count()} cores)"
     for n in opts.num_envs:
-        where = opts.device if opts.backend == "warp" else "the cpu"
-        console.log(f"bench env: {opts.backend} on {where}, {n} worlds, {len(objects)} objects")
+        console.log(f"bench env: {opts.backend} on {device}, {n} worlds, {len(objects)} objects")
         t0 = time.perf_counter()
         env = GraspEnv(hand, templates, objects, num_envs=n, backend=opts.backend, device=opts.device)
         build = time.perf_counter() - t0
         row = bench_one(env, opts.steps, opts.warmup)
-        device = opts.device if opts.backend == "warp" else f"cpu ({os.cpu_count()} cores)"
         row.update(backend=opts.backend, device=device, build_s=build)
         rows.append(row)
         console.log(

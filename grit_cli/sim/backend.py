@@ -113,6 +113,10 @@ class Backend(abc.ABC):
         fields (poses, sites, actuator lengths) then describe the new state, contact sensors the last
         substep."""
 
+    def physics_step(self) -> None:
+        """The bare physics of `step`: the `nsubsteps` physics steps alone (a benchmark's baseline)."""
+        self.step()
+
     @abc.abstractmethod
     def forward(self) -> None:
         """Recompute derived quantities (kinematics, contacts, sensors) after state writes."""

@@ -5,8 +5,9 @@ The per-object models compiled by the scene share one layout; the fields in whic
 inertia, and what the solver derives from those) become per-object batched model fields
 (`put_model(..., batch_sizes=...)`): world w reads row w % nobject. A mesh geom with
 geom_dataid -1 is absent from that world (an object with fewer hulls than the most).
-On CUDA the `nsubsteps` physics steps are captured once as a CUDA graph; every tensor handed out
-is a zero-copy torch view of the warp arrays, updated in place, so no step synchronizes the host.
+On CUDA an env step (the `nsubsteps` physics steps and the kinematics after them) is captured once
+as a CUDA graph; every tensor handed out is a zero-copy torch view of the warp arrays, updated in
+place, so no step synchronizes the host.
 """
 
 from __future__ import annotations
@@ -63,7 +64,7 @@ class WarpBackend(Backend):
             self._buffer_overflow = int(mjw.OverflowType.ALL & ~notes)
             self.d = mjw.make_data(master, nworld=nworld, nconmax=nconmax, njmax=njmax)
         self._views = {name: self._view(name) for name in READ_FIELDS}
-        self._graph = None
+        self._graphs: dict[str, object] = {}  # CUDA graphs by the function they replay
         self._use_graph = graph and self.wp_device.is_cuda
         self.forward()
 
@@ -103,21 +104,32 @@ class WarpBackend(Backend):
             m = mask.to(view.device).reshape(-1, *([1] * (view.ndim - 1)))
             view.copy_(torch.where(m, value, view))
 
-    def _step_and_kinematics(self) -> None:
+    def _substeps(self) -> None:
         for _ in range(self.nsubsteps):
             self.mjw.step(self.m, self.d)
+
+    def _step_and_kinematics(self) -> None:
+        self._substeps()
         self._kinematics()  # poses, sites, actuator lengths at the new state, as the cpu backend leaves them
 
-    def step(self) -> None:
+    def _launch(self, fn) -> None:
+        """Run `fn`'s warp work: on CUDA captured once as a graph, then one graph launch per call."""
         with self._scope():
             if not self._use_graph:
-                self._step_and_kinematics()
+                fn()
                 return
-            if self._graph is None:  # one graph launch per env step: substeps and kinematics
+            key = fn.__name__
+            if key not in self._graphs:
                 with self.wp.ScopedCapture(device=self.wp_device) as cap:
-                    self._step_and_kinematics()
-                self._graph = cap.graph
-            self.wp.capture_launch(self._graph)
+                    fn()
+                self._graphs[key] = cap.graph
+            self.wp.capture_launch(self._graphs[key])
+
+    def step(self) -> None:
+        self._launch(self._step_and_kinematics)  # one graph launch per env step
+
+    def physics_step(self) -> None:
+        self._launch(self._substeps)
 
     def forward(self) -> None:
         with self._scope():
