@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import contextlib
 import io
+import os
+import warnings
 
 import mujoco
 import numpy as np
@@ -65,7 +67,7 @@ class WarpBackend(Backend):
             self.d = mjw.make_data(master, nworld=nworld, nconmax=nconmax, njmax=njmax)
         self._views = {name: self._view(name) for name in READ_FIELDS}
         self._graphs: dict[str, object] = {}  # CUDA graphs by the function they replay
-        self._use_graph = graph and self.wp_device.is_cuda
+        self._use_graph = graph and self.wp_device.is_cuda and os.environ.get("GRIT_WARP_GRAPH", "1") != "0"
         self.forward()
 
     def _view(self, name: str) -> torch.Tensor:
@@ -120,8 +122,14 @@ class WarpBackend(Backend):
                 return
             key = fn.__name__
             if key not in self._graphs:
-                with self.wp.ScopedCapture(device=self.wp_device) as cap:
+                try:
+                    with self.wp.ScopedCapture(device=self.wp_device) as cap:
+                        fn()
+                except Exception as err:  # e.g. a driver without conditional graph nodes: run eagerly
+                    warnings.warn(f"CUDA graph capture failed ({err}); running eagerly", stacklevel=2)
+                    self._use_graph = False
                     fn()
+                    return
                 self._graphs[key] = cap.graph
             self.wp.capture_launch(self._graphs[key])
 
