@@ -19,7 +19,6 @@ DEPENDENCIES = (
     "tensordict",
     "trimesh",
     "coacd",
-    "open3d",
     "h5py",
     "typer",
     "rich",
