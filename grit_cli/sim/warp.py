@@ -150,9 +150,8 @@ class WarpBackend(Backend):
         self.mjw.transmission(self.m, self.d)
 
     def kinematics(self, mask: torch.Tensor | None = None) -> None:
-        # every world (a mask would need a host round trip): cheap next to the physics substeps
-        with self._scope():
-            self._kinematics()
+        # every world (a mask would need a host round trip), as one graph launch like the step
+        self._launch(self._kinematics)
 
     def rays(self, pnt: torch.Tensor, vec: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         wp = self.wp
