@@ -143,3 +143,37 @@ def test_warp_contact_overflow_is_detected(hand, objects):
     b.set("qpos", qpos)
     b.step()
     assert b.failed().all()
+
+
+@pytest.mark.slow
+def test_warp_graph_replay_equals_eager_launches_and_falls_back_without_capture(hand, objects, monkeypatch):
+    """The captured step (CUDA's path, run here on warp's CPU graphs) equals kernel-by-kernel launches."""
+    pytest.importorskip("mujoco_warp")
+    from grit_cli.sim.warp import WarpBackend
+
+    scene = build_scene(hand, objects)
+
+    def make(graph: bool) -> WarpBackend:
+        return WarpBackend(scene.master, scene.fields, nworld=2, nsubsteps=2, device="cpu", graph=graph)
+
+    graph, eager = make(True), make(False)
+    for _ in range(3):
+        graph.step()
+        eager.step()
+    assert list(graph._graphs) == ["_step_and_kinematics"] and not eager._graphs
+    for name in ("qpos", "qvel", "xpos", "sensordata"):
+        assert torch.equal(graph.get(name), eager.get(name)), name
+
+    fails = make(True)
+
+    class NoCapture:
+        def __init__(self, *a, **k):
+            raise RuntimeError("capture not supported")
+
+    monkeypatch.setattr(fails.wp, "ScopedCapture", NoCapture)
+    with pytest.warns(UserWarning, match="graph capture failed"):
+        fails.step()
+    fails.step()
+    fails.step()
+    assert not fails._use_graph and not fails._graphs
+    assert torch.equal(fails.get("qpos"), eager.get("qpos"))

@@ -5,9 +5,10 @@ The per-object models compiled by the scene share one layout; the fields in whic
 inertia, and what the solver derives from those) become per-object batched model fields
 (`put_model(..., batch_sizes=...)`): world w reads row w % nobject. A mesh geom with
 geom_dataid -1 is absent from that world (an object with fewer hulls than the most).
-On CUDA an env step (the `nsubsteps` physics steps and the kinematics after them) is captured once
-as a CUDA graph; every tensor handed out is a zero-copy torch view of the warp arrays, updated in
-place, so no step synchronizes the host.
+An env step (the `nsubsteps` physics steps and the kinematics after them) is captured once as a
+graph (a CUDA graph on a GPU; warp 1.19 also captures on its CPU device, about 2x faster there
+than launching kernel by kernel) and replayed; every tensor handed out is a zero-copy torch view of
+the warp arrays, updated in place, so no step synchronizes the host.
 """
 
 from __future__ import annotations
@@ -67,7 +68,7 @@ class WarpBackend(Backend):
             self.d = mjw.make_data(master, nworld=nworld, nconmax=nconmax, njmax=njmax)
         self._views = {name: self._view(name) for name in READ_FIELDS}
         self._graphs: dict[str, object] = {}  # CUDA graphs by the function they replay
-        self._use_graph = graph and self.wp_device.is_cuda and os.environ.get("GRIT_WARP_GRAPH", "1") != "0"
+        self._use_graph = graph and os.environ.get("GRIT_WARP_GRAPH", "1") != "0"
         self.forward()
 
     def _view(self, name: str) -> torch.Tensor:
@@ -115,7 +116,7 @@ class WarpBackend(Backend):
         self._kinematics()  # poses, sites, actuator lengths at the new state, as the cpu backend leaves them
 
     def _launch(self, fn) -> None:
-        """Run `fn`'s warp work: on CUDA captured once as a graph, then one graph launch per call."""
+        """Run `fn`'s warp work: captured once as a graph, then one graph launch per call."""
         with self._scope():
             if not self._use_graph:
                 fn()
@@ -125,8 +126,8 @@ class WarpBackend(Backend):
                 try:
                     with self.wp.ScopedCapture(device=self.wp_device) as cap:
                         fn()
-                except Exception as err:  # e.g. a driver without conditional graph nodes: run eagerly
-                    warnings.warn(f"CUDA graph capture failed ({err}); running eagerly", stacklevel=2)
+                except Exception as err:  # e.g. a CUDA driver without conditional graph nodes: run eagerly
+                    warnings.warn(f"graph capture failed ({err}); running eagerly", stacklevel=2)
                     self._use_graph = False
                     fn()
                     return
