@@ -3,7 +3,9 @@
 For each world count: the full environment step (actions -> physics substeps -> state, features,
 rewards, resets, observations) and, in the same process on the same model, the bare backend step
 (the `nsubsteps` MuJoCo Warp steps, CUDA-graph captured). Compile and capture happen in a warm-up
-that is never timed.
+that is never timed. `profile` (a folder) adds, per world count, a torch profiler pass over the
+same steps: a Chrome trace (`env_<W>.trace.json`, open in Perfetto) and the op table sorted by
+device time (`env_<W>.ops.txt`), to see what the environment spends beyond the physics.
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import time
+from pathlib import Path
 
 import torch
 
@@ -29,6 +32,8 @@ class EnvBenchOptions:
     steps: int = 50
     """Timed environment steps per world count."""
     warmup: int = 5
+    profile: Path | None = None
+    """Folder for a torch profiler trace and op table per world count (untimed pass)."""
 
 
 def _sync(device: torch.device) -> None:
@@ -66,6 +71,31 @@ def bench_one(env, steps: int, warmup: int) -> dict[str, float]:
     }
 
 
+def profile_env(env, steps: int, folder: Path) -> Path:
+    """Profile `steps` env steps (untimed); write the trace and the op table, return the table's path."""
+    from torch.profiler import ProfilerActivity, profile
+
+    from grit_cli.artifacts import write_text_atomic
+
+    cuda = env.device.type == "cuda"
+    activities = [ProfilerActivity.CPU] + ([ProfilerActivity.CUDA] if cuda else [])
+    a = torch.zeros(env.num_envs, env.num_actions, device=env.device)
+    with profile(activities=activities) as prof:
+        for _ in range(steps):
+            env.step(a.uniform_(-1, 1))
+        _sync(env.device)
+    folder.mkdir(parents=True, exist_ok=True)
+    stem = folder / f"env_{env.num_envs}"
+    trace = stem.with_suffix(".trace.json")
+    tmp = trace.with_name(trace.name + ".tmp")
+    prof.export_chrome_trace(str(tmp))
+    os.replace(tmp, trace)
+    key = "self_cuda_time_total" if cuda else "self_cpu_time_total"
+    ops = stem.with_suffix(".ops.txt")
+    write_text_atomic(ops, prof.key_averages().table(sort_by=key, row_limit=40) + "\n")
+    return ops
+
+
 def run_env_bench(opts: EnvBenchOptions) -> list[dict[str, float]]:
     from grit_cli.assets.objectset import load_object_set
     from grit_cli.hands import load_hand
@@ -84,6 +114,8 @@ def run_env_bench(opts: EnvBenchOptions) -> list[dict[str, float]]:
         build = time.perf_counter() - t0
         row = bench_one(env, opts.steps, opts.warmup)
         row.update(backend=opts.backend, device=device, build_s=build)
+        if opts.profile is not None:
+            row["profile"] = str(profile_env(env, opts.steps, opts.profile))
         rows.append(row)
         console.log(
             f"  env {row['env_steps_per_s']:,.0f} steps/s "

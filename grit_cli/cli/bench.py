@@ -24,6 +24,10 @@ def register(app: typer.Typer) -> None:
         num_envs: Annotated[str, typer.Option(help="Comma-separated world counts.")] = "1024,4096,16384",
         steps: Annotated[int, typer.Option(help="Timed steps per world count.")] = 50,
         out: Annotated[Path | None, typer.Option(help="Also write the rows as JSON here.")] = None,
+        profile: Annotated[
+            Path | None,
+            typer.Option(help="Folder: also write a torch profiler trace and op table per world count."),
+        ] = None,
         quiet: Quiet = False,
         json_output: Json = False,
         debug: Debug = False,
@@ -39,8 +43,10 @@ def register(app: typer.Typer) -> None:
             counts = tuple(int(x) for x in num_envs.split(",") if x.strip())
         except ValueError:
             raise GritError(f"--num-envs must be comma-separated integers, not '{num_envs}'") from None
+        if not counts or min(counts) < 1 or steps < 1:
+            raise GritError("--num-envs needs world counts of at least 1 and --steps at least 1")
         rows = run_env_bench(EnvBenchOptions(objects=objects, backend=backend, device=device, num_envs=counts,
-                                             steps=steps))  # fmt: skip
+                                             steps=steps, profile=profile))  # fmt: skip
         if out:
             write_json_atomic(out, rows)
         console.result({"rows": rows}, table(rows))
