@@ -41,6 +41,14 @@ def _sync(device: torch.device) -> None:
         torch.cuda.synchronize(device)
 
 
+def _random_steps(env, steps: int) -> None:
+    """`steps` env steps under uniform random actions, finished on the device."""
+    a = torch.empty(env.num_envs, env.num_actions, device=env.device)
+    for _ in range(steps):
+        env.step(a.uniform_(-1, 1))
+    _sync(env.device)
+
+
 def bench_one(env, steps: int, warmup: int) -> dict[str, float]:
     """Time `steps` full env steps and `steps` bare physics steps of the same model and state."""
     W, sub = env.num_envs, env.sim.nsubsteps
@@ -51,9 +59,7 @@ def bench_one(env, steps: int, warmup: int) -> dict[str, float]:
         bare()
     _sync(env.device)
     t0 = time.perf_counter()
-    for _ in range(steps):
-        env.step(a.uniform_(-1, 1))
-    _sync(env.device)
+    _random_steps(env, steps)
     t_env = time.perf_counter() - t0
     t0 = time.perf_counter()
     for _ in range(steps):
@@ -75,21 +81,16 @@ def profile_env(env, steps: int, folder: Path) -> Path:
     """Profile `steps` env steps (untimed); write the trace and the op table, return the table's path."""
     from torch.profiler import ProfilerActivity, profile
 
-    from grit_cli.artifacts import write_text_atomic
+    from grit_cli.artifacts import atomic_path, write_text_atomic
 
     cuda = env.device.type == "cuda"
     activities = [ProfilerActivity.CPU] + ([ProfilerActivity.CUDA] if cuda else [])
-    a = torch.zeros(env.num_envs, env.num_actions, device=env.device)
     with profile(activities=activities) as prof:
-        for _ in range(steps):
-            env.step(a.uniform_(-1, 1))
-        _sync(env.device)
+        _random_steps(env, steps)
     folder.mkdir(parents=True, exist_ok=True)
     stem = folder / f"env_{env.num_envs}"
-    trace = stem.with_suffix(".trace.json")
-    tmp = trace.with_name(trace.name + ".tmp")
-    prof.export_chrome_trace(str(tmp))
-    os.replace(tmp, trace)
+    with atomic_path(stem.with_suffix(".trace.json")) as tmp:
+        prof.export_chrome_trace(str(tmp))
     key = "self_cuda_time_total" if cuda else "self_cpu_time_total"
     ops = stem.with_suffix(".ops.txt")
     write_text_atomic(ops, prof.key_averages().table(sort_by=key, row_limit=40) + "\n")

@@ -67,7 +67,7 @@ class WarpBackend(Backend):
             self._buffer_overflow = int(mjw.OverflowType.ALL & ~notes)
             self.d = mjw.make_data(master, nworld=nworld, nconmax=nconmax, njmax=njmax)
         self._views = {name: self._view(name) for name in READ_FIELDS}
-        self._graphs: dict[str, object] = {}  # CUDA graphs by the function they replay
+        self._graphs: dict[str, object] = {}  # captured graphs by the function they replay
         self._use_graph = graph and os.environ.get("GRIT_WARP_GRAPH", "1") != "0"
         self.forward()
 
