@@ -34,3 +34,14 @@ def test_bench_env_rejects_bad_world_counts(tmp_path):
         r = run_grit("bench", "env", "--backend", "cpu", *args)
         assert r.returncode == 2, (args, r.stderr)
         assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def test_bench_env_asks_for_cpu_when_there_is_no_gpu():
+    import torch
+
+    if torch.cuda.is_available():
+        pytest.skip("this machine has a GPU: the no-GPU message can't be seen here")
+    r = run_grit("bench", "env", "--device", "cuda", "--num-envs", "2", "--steps", "1")
+    assert r.returncode == 2, r.stderr
+    assert "--device cpu" in r.stderr and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1, r.stderr

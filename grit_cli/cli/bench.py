@@ -20,7 +20,7 @@ def register(app: typer.Typer) -> None:
     def env(
         objects: Annotated[str, typer.Option(help="Object set: a name under objects/ or a folder.")] = "ycb",
         backend: Annotated[str, typer.Option(help="warp (MuJoCo Warp) or cpu (mujoco.batch).")] = "warp",
-        device: Annotated[str, typer.Option(help="warp device: cuda:0 or cpu.")] = "cuda:0",
+        device: Annotated[str, typer.Option(help="warp device: auto, cuda, cuda:N or cpu.")] = "auto",
         num_envs: Annotated[str, typer.Option(help="Comma-separated world counts.")] = "1024,4096,16384",
         steps: Annotated[int, typer.Option(help="Timed steps per world count.")] = 50,
         out: Annotated[Path | None, typer.Option(help="Also write the rows as JSON here.")] = None,
@@ -35,6 +35,7 @@ def register(app: typer.Typer) -> None:
         """Environment steps/s beside the bare physics step of the same model, per world count."""
         from grit_cli.artifacts import write_json_atomic
         from grit_cli.bench.env import EnvBenchOptions, run_env_bench, table
+        from grit_cli.rl.distributed import Dist, resolve_device
 
         setup(quiet, json_output, debug)
         if backend not in ("warp", "cpu"):
@@ -45,6 +46,7 @@ def register(app: typer.Typer) -> None:
             raise GritError(f"--num-envs must be comma-separated integers, not '{num_envs}'") from None
         if not counts or min(counts) < 1 or steps < 1:
             raise GritError("--num-envs needs world counts of at least 1 and --steps at least 1")
+        device = resolve_device(device, Dist())
         rows = run_env_bench(EnvBenchOptions(objects=objects, backend=backend, device=device, num_envs=counts,
                                              steps=steps, profile=profile))  # fmt: skip
         if out:
