@@ -22,6 +22,7 @@ def test_bench_env_reports_env_and_bare_physics_and_writes_a_profile(tiny_ycb_se
         assert row["backend"] == "cpu" and row["nsubsteps"] == 10 and row["failed_worlds"] == 0
         assert row["env_physics_steps_per_s"] == pytest.approx(10 * row["env_steps_per_s"])
         assert row["ratio"] == pytest.approx(row["env_physics_steps_per_s"] / row["bare_physics_steps_per_s"])
+        assert 0 < row["physics_share"] <= 1 and row["bare_held_physics_steps_per_s"] > 0
     ops = (prof / "env_3.ops.txt").read_text()
     assert "aten::" in ops and "Self CPU" in ops
     trace = json.loads((prof / "env_3.trace.json").read_text())
@@ -45,3 +46,35 @@ def test_bench_env_asks_for_cpu_when_there_is_no_gpu():
     assert r.returncode == 2, r.stderr
     assert "--device cpu" in r.stderr and "Traceback" not in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def test_the_bare_baseline_replays_exactly_the_env_physics(tiny_ycb_set, menagerie_root, monkeypatch):
+    """The bare pass steps from the recorded states and controls, so it repeats the env's physics."""
+    import torch
+
+    from grit_cli.assets.objectset import load_object_set
+    from grit_cli.bench.env import _PhysicsTap, _random_steps
+    from grit_cli.hands import load_hand
+    from grit_cli.task.env import GraspEnv
+    from grit_cli.taxonomy.templates import load_templates
+
+    monkeypatch.setenv("MENAGERIE_ROOT", str(menagerie_root))
+    hand = load_hand("shadow_hand")
+    env = GraspEnv(hand, load_templates(hand, "all"), list(load_object_set(tiny_ycb_set)), num_envs=3, seed=1)
+    sim = env.sim
+    _random_steps(env, 3)
+    tap, after = _PhysicsTap(sim), []
+    inner = tap._step
+    tap._step = lambda: (inner(), after.append(sim.get("qpos").clone()))
+    sim.step = tap
+    _random_steps(env, 4)
+    del sim.step
+    assert len(tap.inputs) == 4 and tap.seconds() > 0
+    moved = 0.0
+    for inp, q in zip(tap.inputs, after, strict=True):
+        for k, v in inp.items():
+            sim.set(k, v)
+        moved = max(moved, (q - inp["qpos"]).abs().max().item())
+        sim.physics_step()
+        torch.testing.assert_close(sim.get("qpos"), q, rtol=0, atol=1e-5)
+    assert moved > 1e-4  # the steps did move the hand: the comparison is not of a frozen state

@@ -2,10 +2,15 @@
 
 For each world count: the full environment step (actions -> physics substeps -> state, features,
 rewards, resets, observations) and, in the same process on the same model, the bare backend step
-(the `nsubsteps` MuJoCo Warp steps, CUDA-graph captured). Compile and capture happen in a warm-up
-that is never timed. `profile` (a folder) adds, per world count, a torch profiler pass over the
-same steps: a Chrome trace (`env_<W>.trace.json`, open in Perfetto) and the op table sorted by
-device time (`env_<W>.ops.txt`), to see what the environment spends beyond the physics.
+(the `nsubsteps` MuJoCo Warp steps, CUDA-graph captured), timed on the same work: every timed env
+step records the state and controls its physics starts from, and the bare pass replays exactly
+those physics steps. The solver's work depends on what the controls do (held targets let the hand
+settle and the solver converge in fewer iterations), so a bare run with held controls is reported
+beside it but is not the baseline. The physics time inside the env step (CUDA events, no host
+synchronization) gives the environment's own share. Compile and capture happen in a warm-up that
+is never timed. `profile` (a folder) adds, per world count, a torch profiler pass over the same
+steps: a Chrome trace (`env_<W>.trace.json`, open in Perfetto) and the op table sorted by device
+time (`env_<W>.ops.txt`), to see what the environment spends beyond the physics.
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ from pathlib import Path
 import torch
 
 from grit_cli import console
+from grit_cli.sim.backend import WRITE_FIELDS
 
 
 @dataclasses.dataclass(frozen=True)
@@ -49,23 +55,70 @@ def _random_steps(env, steps: int) -> None:
     _sync(env.device)
 
 
+class _PhysicsTap:
+    """Stands in for the backend's env step: keeps the inputs each physics step starts from and its time."""
+
+    def __init__(self, sim):
+        self.sim, self._step = sim, sim.step
+        self.cuda = sim.device.type == "cuda"
+        self.inputs: list[dict[str, torch.Tensor]] = []
+        self._events: list[tuple[torch.cuda.Event, torch.cuda.Event]] = []
+        self._seconds = 0.0
+
+    def __call__(self) -> None:
+        self.inputs.append({k: self.sim.get(k).clone() for k in WRITE_FIELDS})
+        if self.cuda:
+            e0, e1 = torch.cuda.Event(enable_timing=True), torch.cuda.Event(enable_timing=True)
+            e0.record()
+            self._step()
+            e1.record()
+            self._events.append((e0, e1))
+        else:
+            t0 = time.perf_counter()
+            self._step()
+            self._seconds += time.perf_counter() - t0
+
+    def seconds(self) -> float:
+        """Physics time of the recorded steps (call after synchronizing)."""
+        return self._seconds + sum(a.elapsed_time(b) for a, b in self._events) / 1e3
+
+
+def _replay(sim, inputs: list[dict[str, torch.Tensor]]) -> float:
+    """Seconds for the bare physics steps from exactly the recorded states and controls."""
+    _sync(sim.device)
+    t0 = time.perf_counter()
+    for inp in inputs:
+        for k, v in inp.items():
+            sim.set(k, v)
+        sim.physics_step()
+    _sync(sim.device)
+    return time.perf_counter() - t0
+
+
 def bench_one(env, steps: int, warmup: int) -> dict[str, float]:
-    """Time `steps` full env steps and `steps` bare physics steps of the same model and state."""
-    W, sub = env.num_envs, env.sim.nsubsteps
+    """Time `steps` env steps, then the bare physics of the same steps, then bare with held controls."""
+    W, sub, sim = env.num_envs, env.sim.nsubsteps, env.sim
     a = torch.zeros(W, env.num_actions, device=env.device)
-    bare = env.sim.physics_step
     for _ in range(warmup):
         env.step(a.uniform_(-1, 1))
-        bare()
+        sim.physics_step()
     _sync(env.device)
-    t0 = time.perf_counter()
-    _random_steps(env, steps)
-    t_env = time.perf_counter() - t0
+    tap = _PhysicsTap(sim)
+    sim.step = tap  # the env calls sim.step() once per env step
+    try:
+        t0 = time.perf_counter()
+        _random_steps(env, steps)
+        t_env = time.perf_counter() - t0
+    finally:
+        del sim.step
+    t_inside = tap.seconds()
+    t_bare = _replay(sim, tap.inputs)
+    del tap
     t0 = time.perf_counter()
     for _ in range(steps):
-        bare()
+        sim.physics_step()
     _sync(env.device)
-    t_bare = time.perf_counter() - t0
+    t_held = time.perf_counter() - t0
     return {
         "num_envs": W,
         "nsubsteps": sub,
@@ -73,6 +126,8 @@ def bench_one(env, steps: int, warmup: int) -> dict[str, float]:
         "env_physics_steps_per_s": W * steps * sub / t_env,
         "bare_physics_steps_per_s": W * steps * sub / t_bare,
         "ratio": t_bare / t_env,
+        "physics_share": t_inside / t_env,
+        "bare_held_physics_steps_per_s": W * steps * sub / t_held,
         "failed_worlds": int(env.n_failed),
     }
 
@@ -121,7 +176,8 @@ def run_env_bench(opts: EnvBenchOptions) -> list[dict[str, float]]:
         console.log(
             f"  env {row['env_steps_per_s']:,.0f} steps/s "
             f"({row['env_physics_steps_per_s']:,.0f} physics steps/s), "
-            f"bare physics {row['bare_physics_steps_per_s']:,.0f} steps/s, ratio {row['ratio']:.2f}"
+            f"bare physics of the same steps {row['bare_physics_steps_per_s']:,.0f} steps/s, "
+            f"ratio {row['ratio']:.2f}, physics {row['physics_share']:.0%} of the env step"
         )
         del env
         if torch.cuda.is_available():
@@ -131,12 +187,15 @@ def run_env_bench(opts: EnvBenchOptions) -> list[dict[str, float]]:
 
 def table(rows: list[dict[str, float]]) -> str:
     head = (
-        "| backend | device | worlds | env steps/s | env physics steps/s | bare physics steps/s | env/bare |"
+        "| backend | device | worlds | env steps/s | env physics steps/s | bare physics steps/s, same steps "
+        "| env/bare | physics share of the env step | bare, held controls |"
     )
-    lines = [head, "|---|---|---:|---:|---:|---:|---:|"]
+    lines = [head, "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         lines.append(
             f"| {r['backend']} | {r['device']} | {r['num_envs']} | {r['env_steps_per_s']:,.0f} | "
-            f"{r['env_physics_steps_per_s']:,.0f} | {r['bare_physics_steps_per_s']:,.0f} | {r['ratio']:.2f} |"
+            f"{r['env_physics_steps_per_s']:,.0f} | {r['bare_physics_steps_per_s']:,.0f} | "
+            f"{r['ratio']:.2f} | "
+            f"{r['physics_share']:.2f} | {r['bare_held_physics_steps_per_s']:,.0f} |"
         )
     return "\n".join(lines)
