@@ -95,14 +95,20 @@ def _replay(sim, inputs: list[dict[str, torch.Tensor]]) -> float:
     return time.perf_counter() - t0
 
 
+def _held_steps(sim, steps: int) -> float:
+    """Seconds for `steps` bare physics steps with the current controls held."""
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        sim.physics_step()
+    _sync(sim.device)
+    return time.perf_counter() - t0
+
+
 def bench_one(env, steps: int, warmup: int) -> dict[str, float]:
     """Time `steps` env steps, then the bare physics of the same steps, then bare with held controls."""
     W, sub, sim = env.num_envs, env.sim.nsubsteps, env.sim
-    a = torch.zeros(W, env.num_actions, device=env.device)
-    for _ in range(warmup):
-        env.step(a.uniform_(-1, 1))
-        sim.physics_step()
-    _sync(env.device)
+    _random_steps(env, warmup)  # compiles and captures both graphs, untimed
+    _held_steps(sim, warmup)
     tap = _PhysicsTap(sim)
     sim.step = tap  # the env calls sim.step() once per env step
     try:
@@ -113,12 +119,8 @@ def bench_one(env, steps: int, warmup: int) -> dict[str, float]:
         del sim.step
     t_inside = tap.seconds()
     t_bare = _replay(sim, tap.inputs)
-    del tap
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        sim.physics_step()
-    _sync(env.device)
-    t_held = time.perf_counter() - t0
+    del tap  # the recorded inputs: steps x worlds of state, freed before the held run
+    t_held = _held_steps(sim, steps)
     return {
         "num_envs": W,
         "nsubsteps": sub,
