@@ -71,10 +71,12 @@ def test_the_bare_baseline_replays_exactly_the_env_physics(tiny_ycb_set, menager
     del sim.step
     assert len(tap.inputs) == 4 and tap.seconds() > 0
     moved = 0.0
-    for inp, q in zip(tap.inputs, after, strict=True):
+    for i, (inp, q) in enumerate(zip(tap.inputs, after, strict=True)):
         for k, v in inp.items():
             sim.set(k, v)
         moved = max(moved, (q - inp["qpos"]).abs().max().item())
         sim.physics_step()
-        torch.testing.assert_close(sim.get("qpos"), q, rtol=0, atol=1e-5)
-    assert moved > 1e-4  # the steps did move the hand: the comparison is not of a frozen state
+        # the solver warm-starts from the step before: the first replayed step starts from the env's
+        # last one instead, so it converges to a slightly different point; the rest repeat exactly
+        torch.testing.assert_close(sim.get("qpos"), q, rtol=0, atol=1e-2 if i == 0 else 1e-5)
+    assert moved > 5e-2  # the steps did move the hand, far beyond the tolerances
