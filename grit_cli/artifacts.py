@@ -72,8 +72,18 @@ PLAN_JSON_SCHEMA = 1
 PLAN_FILE = "plan.json"
 PLANS_FILE = "plans.json"
 PLAN_REQUIRED_KEYS = (
-    "schema", "taxonomy", "wrist_quat_wxyz", "approach", "candidate", "backend", "model",
-    "rationale", "raw", "task", "image", "created",
+    "schema",
+    "taxonomy",
+    "wrist_quat_wxyz",
+    "approach",
+    "candidate",
+    "backend",
+    "model",
+    "rationale",
+    "raw",
+    "task",
+    "image",
+    "created",
 )
 # --- end of grasp plans
 

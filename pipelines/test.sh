@@ -2,4 +2,5 @@
 # Install grit into a virtual environment (created or reused) and run the test suite.
 source "$(dirname "$0")/_env.sh"
 ruff check grit_cli tests
+ruff format --check --quiet grit_cli tests
 exec python -m pytest -q "$@"

@@ -162,8 +162,9 @@ def test_student_model_rejects_a_layout_that_does_not_fit(tiny_ycb_set, menageri
 
     td = TensorDict({"student": torch.zeros(1, 100)}, batch_size=[1])
     with pytest.raises(ValueError, match="layout"):
-        StudentModel(td, {"actor": ["student"]}, "actor", 25, static_dim=40, history=10, frame_dim=7,
-                     recon_dim=4)
+        StudentModel(
+            td, {"actor": ["student"]}, "actor", 25, static_dim=40, history=10, frame_dim=7, recon_dim=4
+        )
 
 
 # ----------------------------------------------------------------------------- the CLI

@@ -107,6 +107,7 @@ def test_success_needs_the_object_5cm_up_for_3s(hand, objects):
     """Lift the object kinematically: 3.5 s above 8 cm succeeds, 2 s does not, and a drop resets the timer."""
     env = make_env(hand, objects[:1], ["power_sphere"], num_envs=2)
     force(env, tax=[0, 0], azimuth=[0.0, math.pi], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
+
     def check(t):
         if t == 20 + 50:
             assert not env._success.any(), "2.5 s of holding is not yet a success"
@@ -138,6 +139,7 @@ def test_success_counts_exactly_3s_of_holding(hand, objects):
     """60 lifted steps of 0.05 s are the paper's 3 s (float32 sums of 0.05 fall short of 3.0); 59 are not."""
     env = make_env(hand, objects[:1], ["power_sphere"], num_envs=2)
     force(env, tax=[0, 0], azimuth=[0.0, math.pi], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
+
     def check(t):
         if t in (20 + 59, 20 + 60):  # the step after each window: the dropped object is below 5 cm again
             assert env._stats["hold"][20 + 60 - t] == 0.0

@@ -1,6 +1,5 @@
 """`grit plan`: choose the grasp type and wrist pose from an image and a task (VLM or offline)."""
 
-
 import dataclasses
 from pathlib import Path
 from typing import Annotated

@@ -212,7 +212,8 @@ def _setup(out: Path, eval_set: str) -> list[str]:
     used = sorted({(v.get("backend"), v.get("model")) for v in (plans.get("plans") or {}).values()}, key=str)
     if used:
         lines.append(
-            "- Planner: " + ", ".join(f"{b} ({m})" for b, m in used)
+            "- Planner: "
+            + ", ".join(f"{b} ({m})" for b, m in used)
             + " (the paper: Gemini 3 on camera images; the offline planner uses the geometry and Table I)."
         )
     return lines + [""]

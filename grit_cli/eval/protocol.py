@@ -152,8 +152,13 @@ def run_protocol(
 
     def force(rows: torch.Tensor) -> None:
         safe = rows.clamp_min(0)  # idle worlds (row -1) repeat a valid command; their results are dropped
-        env.forced = {"tax": tax_of[safe], "azimuth": az_of[safe], "elevation": el, "yaw": yaw,
-                      "trial": key_of[safe]}
+        env.forced = {
+            "tax": tax_of[safe],
+            "azimuth": az_of[safe],
+            "elevation": el,
+            "yaw": yaw,
+            "trial": key_of[safe],
+        }
 
     cur = queue[:, 0].clone()
     force(cur)

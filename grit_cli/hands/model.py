@@ -58,9 +58,7 @@ def _menagerie_robot(hand: HandDescription):
         robot.path()  # downloads on a user's machine; MENAGERIE_ROOT points at a local copy
         return robot
     except ImportError as e:
-        raise GritError(
-            "the mujoco-menagerie package is not installed: pip install mujoco-menagerie"
-        ) from e
+        raise GritError("the mujoco-menagerie package is not installed: pip install mujoco-menagerie") from e
     except Exception as e:  # MenagerieError (unknown robot, download, checksum) or OSError
         raise _menagerie_error(hand, e) from e
 

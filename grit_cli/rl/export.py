@@ -154,7 +154,8 @@ def spec(env, layout: StudentLayout, model: StudentModel, obs_cfg: Any, basis: t
         if hasattr(module, "mean"):
             norm[f"{key}_mean"], norm[f"{key}_std"] = _vec(module.mean), _vec(module.std)
     features = {
-        "where": "inside the ONNX graph, from points and pads", "x_rel": "mean(points) - pads[palm_link]",
+        "where": "inside the ONNX graph, from points and pads",
+        "x_rel": "mean(points) - pads[palm_link]",
         "d_hand": "nearest point of `points` - pad, per link",
         "bps": "distance from pads[palm_link] + bps_basis_m[j] to the nearest point of `points`",
         "bps_basis_m": basis.cpu().numpy().round(6).tolist() if basis is not None else None,

@@ -1,8 +1,8 @@
 """A trained teacher for inference: its actor (with the observation normalizer) and what it was trained on.
 
-    policy, info = load_policy("runs/teacher_ycb_all_grit_s0", device="cuda:0")
-    env = make_env(info, num_envs=64, device="cuda:0")
-    actions = policy(env.get_observations())       # (W, 7 + D) in [-1, 1], the Gaussian's mean
+policy, info = load_policy("runs/teacher_ycb_all_grit_s0", device="cuda:0")
+env = make_env(info, num_envs=64, device="cuda:0")
+actions = policy(env.get_observations())       # (W, 7 + D) in [-1, 1], the Gaussian's mean
 """
 
 from __future__ import annotations

@@ -171,8 +171,13 @@ class StudentPPO(PPO):
                 self._set_lr(self.ppo_learning_rate)
             out |= super().update()  # rsl-rl's PPO; the rollout stays in the storage until overwritten
             rl = self.rl
-            out |= self._supervised(epochs=1, mini_batches=rl["mini_batches"],
-                                    action=rl["action"] * (1.0 - self.rho), recon=rl["recon"], value=0.0)
+            out |= self._supervised(
+                epochs=1,
+                mini_batches=rl["mini_batches"],
+                action=rl["action"] * (1.0 - self.rho),
+                recon=rl["recon"],
+                value=0.0,
+            )
         self.iteration += 1
         return out
 

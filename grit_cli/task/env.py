@@ -226,9 +226,7 @@ class GraspEnv:
         # fingers across the approach direction, thumb side up: the grasp a person makes from that side
         up = self._up.expand(W, 3)
         side = torch.cross(up, d, dim=-1)
-        side = torch.where(
-            side.norm(dim=-1, keepdim=True) < 1e-4, self._ey, side
-        )
+        side = torch.where(side.norm(dim=-1, keepdim=True) < 1e-4, self._ey, side)
         wq = frame_from_axes(d, side, self.palm_normal, self.finger_axis)
         wq = quat_mul(quat_from_axis_angle(d, roll), wq)
         self.cmd.assign(mask, self.templates, tax, wq, d, az, el)

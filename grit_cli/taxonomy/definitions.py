@@ -30,8 +30,19 @@ from grit_cli.errors import GritError
 from grit_cli.hands import HandDescription
 from grit_cli.taxonomy.templates import GraspDefinition
 
-KEYS = {"name", "based_on", "feix_id", "class", "opposition", "thumb", "vf2", "engaged", "b", "q_ref",
-        "description"}
+KEYS = {
+    "name",
+    "based_on",
+    "feix_id",
+    "class",
+    "opposition",
+    "thumb",
+    "vf2",
+    "engaged",
+    "b",
+    "q_ref",
+    "description",
+}
 
 
 def builtin_definitions(hand: HandDescription) -> tuple[GraspDefinition, ...]:
@@ -62,8 +73,10 @@ def read_custom(path: Path, hand: HandDescription) -> list[GraspDefinition]:
     items = data.get("template", [data]) if isinstance(data, dict) else data
     if not isinstance(items, list) or not all(isinstance(x, dict) for x in items):
         raise GritError(f"custom grasp file {path} must hold one grasp or a list 'template' of them: fix it")
-    return [_definition(x, hand, f"custom grasp file {path}" + (f" (#{i + 1})" if len(items) > 1 else ""))
-            for i, x in enumerate(items)]
+    return [
+        _definition(x, hand, f"custom grasp file {path}" + (f" (#{i + 1})" if len(items) > 1 else ""))
+        for i, x in enumerate(items)
+    ]
 
 
 def _definition(x: dict[str, Any], hand: HandDescription, where: str) -> GraspDefinition:

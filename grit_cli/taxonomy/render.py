@@ -98,18 +98,36 @@ def _add_arrow(scene: mujoco.MjvScene, start: np.ndarray, end: np.ndarray) -> No
     if scene.ngeom + 2 > scene.maxgeom:
         return
     g = scene.geoms[scene.ngeom]
-    mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_ARROW, np.zeros(3), np.zeros(3), np.zeros(9),
-                        np.asarray(ARROW_RGBA, dtype=np.float32))
+    mujoco.mjv_initGeom(
+        g,
+        mujoco.mjtGeom.mjGEOM_ARROW,
+        np.zeros(3),
+        np.zeros(3),
+        np.zeros(9),
+        np.asarray(ARROW_RGBA, dtype=np.float32),
+    )
     mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_ARROW, 0.0022, start, end)
     scene.ngeom += 1
     dot = scene.geoms[scene.ngeom]
-    mujoco.mjv_initGeom(dot, mujoco.mjtGeom.mjGEOM_SPHERE, np.array([0.0035, 0, 0]), start, np.eye(3).ravel(),
-                        np.asarray(ARROW_RGBA, dtype=np.float32))
+    mujoco.mjv_initGeom(
+        dot,
+        mujoco.mjtGeom.mjGEOM_SPHERE,
+        np.array([0.0035, 0, 0]),
+        start,
+        np.eye(3).ravel(),
+        np.asarray(ARROW_RGBA, dtype=np.float32),
+    )
     scene.ngeom += 1
 
 
-def contact_sheet(hand: HandDescription, templates, path, tile: tuple[int, int] = (280, 320),
-                  columns: int = 6, progress=None) -> None:
+def contact_sheet(
+    hand: HandDescription,
+    templates,
+    path,
+    tile: tuple[int, int] = (280, 320),
+    columns: int = 6,
+    progress=None,
+) -> None:
     """Draw every template into one PNG: hand at q_ref, engaged links, normals, names."""
     from PIL import Image, ImageDraw, ImageFont
 

@@ -44,6 +44,8 @@ def G(feix_id: int, q_ref: dict[str, float], engaged: str, description: str) -> 
     return GraspDefinition(feix_id=feix_id, q=q_ref, engaged=_links(engaged), description=description)
 
 
+# one grasp in a few lines: the joint table reads as a table
+# fmt: off
 DEFINITIONS: tuple[GraspDefinition, ...] = (
     # 1 Large Diameter
     G(1, q(THJ5=-1.04, THJ4=1.22, THJ3=0.2, THJ2=0.55, THJ1=1, FFJ3=1.11, FFJ0=1.23,
@@ -224,3 +226,4 @@ DEFINITIONS: tuple[GraspDefinition, ...] = (
       "the thumb pad meets the pad of the almost straight index on an imagined 8 mm object; the "
       "other fingers folded"),
 )
+# fmt: on

@@ -1,9 +1,9 @@
 """`grit templates`: write, check, extend and draw the grasp templates of a hand.
 
-    run_templates(TemplatesOptions())                      # taxonomies/shadow_hand/*.json + manifest
-    run_templates(TemplatesOptions(check=True))            # fails when files differ or break a rule
-    run_templates(TemplatesOptions(add=(Path("g.toml"),))) # a custom grasp, validated the same way
-    run_templates(TemplatesOptions(render=Path("sheet.png")))
+run_templates(TemplatesOptions())                      # taxonomies/shadow_hand/*.json + manifest
+run_templates(TemplatesOptions(check=True))            # fails when files differ or break a rule
+run_templates(TemplatesOptions(add=(Path("g.toml"),))) # a custom grasp, validated the same way
+run_templates(TemplatesOptions(render=Path("sheet.png")))
 """
 
 from __future__ import annotations
@@ -90,7 +90,9 @@ def _write_manifest(hand: HandDescription, folder: Path, defs) -> None:
         import mujoco_menagerie
 
         extra["menagerie"] = {
-            "robot": hand.menagerie, "entry": hand.entry, "commit": mujoco_menagerie.commit()
+            "robot": hand.menagerie,
+            "entry": hand.entry,
+            "commit": mujoco_menagerie.commit(),
         }
     artifacts.write_manifest(folder, TEMPLATES, _config(hand, defs), _inputs(hand), extra)
 
@@ -170,7 +172,7 @@ def add(hand: HandDescription, folder: Path, path: Path) -> str:
     if path.suffix == ".json" and _looks_like_template(path):
         t = tpl.read(path, hand)
         if not t.custom:
-            raise GritError(f"template {path} is not marked custom: set \"custom\": true, with its own name")
+            raise GritError(f'template {path} is not marked custom: set "custom": true, with its own name')
         ts = [t]
     else:
         ts = [tpl.build(hand, d, f"custom grasp file {path}") for d in read_custom(path, hand)]
@@ -188,8 +190,10 @@ def add(hand: HandDescription, folder: Path, path: Path) -> str:
         dups = tpl.near_duplicates([*existing, t])
         if dups:
             a, b, dq = dups[0]
-            raise GritError(f"custom grasp {t.name} in {path} nearly duplicates {a if b == t.slug else b} "
-                            f"({dq:.2f} rad apart, same links): change its q_ref or b")
+            raise GritError(
+                f"custom grasp {t.name} in {path} nearly duplicates {a if b == t.slug else b} "
+                f"({dq:.2f} rad apart, same links): change its q_ref or b"
+            )
         tpl.write(dataclasses.replace(t, path=None), hand, target)
         console.log(f"added custom grasp {t.name} as {target}")
         names.append(t.slug)

@@ -135,8 +135,14 @@ def build(hand: HandDescription, d: GraspDefinition, where: str = "") -> Templat
     p[~b] = 0.0
     n[~b] = 0.0
     return Template(
-        hand=hand.name, q_ref=q, b=b, p=p, n=n, finger_group=finger_group(hand, b),
-        description=d.description, **meta,
+        hand=hand.name,
+        q_ref=q,
+        b=b,
+        p=p,
+        n=n,
+        finger_group=finger_group(hand, b),
+        description=d.description,
+        **meta,
     )
 
 
@@ -282,7 +288,11 @@ def problems(t: Template, hand: HandDescription, model=None, data=None) -> list[
         if ft is None or t.feix_id in feix.EXCLUDED_IDS:
             out.append(f"feix_id {t.feix_id} is not one of GRIT's 30 Feix types (mark custom grasps custom)")
         elif (ft.name, ft.grasp_class, ft.opposition, ft.thumb, ft.vf2) != (
-            t.name, t.grasp_class, t.opposition, t.thumb, t.vf2
+            t.name,
+            t.grasp_class,
+            t.opposition,
+            t.thumb,
+            t.vf2,
         ):
             out.append(f"name, class, opposition, thumb or VF2 differ from Feix type {ft.id} ({ft.name})")
     elif t.slug in feix.BY_SLUG:
