@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Reproduce the paper's experiments end to end: assets -> templates -> train-teacher (GRIT, RDG, GraspXL,
-# naive sum at a w_mimic sweep, without BPS) -> distill -> plan -> eval (Fig. 4, Table I, Fig. 5,
-# Table II) -> report.md beside the paper's numbers. Every stage skips work whose inputs are unchanged,
-# so rerunning after a failure or Ctrl-C redoes nothing that finished.
+# without BPS; naive sum, RDG* and GraspXL* at a w_mimic sweep) -> distill -> plan -> eval (Fig. 4,
+# Table I, Fig. 5, Table II) -> report.md beside the paper's numbers. Every stage skips work whose
+# inputs are unchanged, so rerunning after a failure or Ctrl-C redoes nothing that finished.
 #
 #   pipelines/paper.sh --scale tiny|small|full [--out DIR] [--robocasa-registry FILE] [--planner BACKEND]
 #
@@ -124,10 +124,17 @@ train() {  # train NAME ARGS...: a new run, or the rest of an interrupted one (-
   fi
 }
 train grit --reward grit
-train rdg --reward rdg
-train graspxl --reward graspxl
+# Fig. 4: the baselines as published, their own observation (no grasp type) and reward
+train rdg --reward rdg --obs rdg
+train graspxl --reward graspxl --obs graspxl
 train no-bps --reward grit --no-bps
-for w in "${W_MIMIC[@]}"; do train "naive-sum-w$w" --reward naive-sum --w-mimic "$w"; done
+# Fig. 5: the additive formulations at each w_mimic; RDG* and GraspXL* retrained with GRIT's
+# observation (the taxonomy condition) and + w_mimic * alpha_mimic, as the paper's asterisk says
+for w in "${W_MIMIC[@]}"; do
+  train "naive-sum-w$w" --reward naive-sum --w-mimic "$w"
+  train "rdg-mimic-w$w" --reward rdg --w-mimic "$w"
+  train "graspxl-mimic-w$w" --reward graspxl --w-mimic "$w"
+done
 
 RESUME=()  # an interrupted student continues (its iteration counts are totals)
 if [ -f runs/student/manifest.json ] && ! grep -q '"status": "finished"' runs/student/manifest.json; then
@@ -151,7 +158,9 @@ evaluate student-plan student --plan "plans/$EVAL_SET"
 evaluate rdg rdg --taxonomy "$FIXED"
 evaluate graspxl graspxl --taxonomy "$FIXED"
 evaluate no-bps no-bps --taxonomy all
-for w in "${W_MIMIC[@]}"; do evaluate "naive-sum-w$w" "naive-sum-w$w" --taxonomy all; done
+for w in "${W_MIMIC[@]}"; do
+  for f in naive-sum rdg-mimic graspxl-mimic; do evaluate "$f-w$w" "$f-w$w" --taxonomy all; done
+done
 
 compare() {  # compare NAME EVAL...: grit eval --compare, skipped while newer than every evaluation
   local name="$1"; shift
@@ -172,7 +181,9 @@ compare fig4 "evals/rdg/${E}_$FIXED" "evals/graspxl/${E}_$FIXED" "evals/grit/${E
   "evals/student/${E}_plan" "evals/grit/${E}_all"
 compare table2 "evals/no-bps/${E}_all" "evals/naive-sum-w1.0/${E}_all" "evals/grit/${E}_all"
 SWEEP=()
-for w in "${W_MIMIC[@]}"; do SWEEP+=("evals/naive-sum-w$w/${E}_all"); done
+for f in naive-sum rdg-mimic graspxl-mimic; do
+  for w in "${W_MIMIC[@]}"; do SWEEP+=("evals/$f-w$w/${E}_all"); done
+done
 compare fig5 "${SWEEP[@]}" "evals/grit/${E}_all"
 
 # ------------------------------------------------------------------ report

@@ -53,23 +53,27 @@ def run_grit(*args: str, cwd: Path | None = None, env: dict | None = None) -> su
 TINY_YCB = ("077_rubiks_cube", "005_tomato_soup_can")
 
 
-@pytest.fixture(scope="session")
-def tiny_ycb_set(tmp_path_factory, ycb_dir) -> Path:
-    """An object set folder with TINY_YCB, as `grit assets` lays it out (HDF5 + manifest)."""
+def build_ycb_set(folder: Path, ycb_dir: Path, names: tuple[str, ...]) -> Path:
+    """An object set folder with the YCB objects `names`, as `grit assets` lays it out (HDF5 + manifest)."""
     from grit_cli.artifacts import ASSETS, atomic_dir, write_manifest
     from grit_cli.assets.objectset import write_object_set
     from grit_cli.assets.prepare import ObjectOptions, prepare_object
     from grit_cli.assets.sources import scan_folder
 
     sources, _ = scan_folder(ycb_dir)
-    chosen = [s for s in sources if s.name in TINY_YCB]
-    assert len(chosen) == len(TINY_YCB), f"YCB meshes {TINY_YCB} not found in {ycb_dir}"
+    chosen = [s for s in sources if s.name in names]
+    assert len(chosen) == len(names), f"YCB meshes {names} not found in {ycb_dir}"
     assets = [prepare_object(s, ObjectOptions(drop_test=False)) for s in chosen]
-    folder = tmp_path_factory.mktemp("objects") / "tiny_ycb"
     with atomic_dir(folder) as tmp:
-        write_object_set(tmp / ASSETS.files[0], "tiny_ycb", assets, {})
-        write_manifest(tmp, ASSETS, {"objects": list(TINY_YCB)})
+        write_object_set(tmp / ASSETS.files[0], folder.name, assets, {})
+        write_manifest(tmp, ASSETS, {"objects": list(names)})
     return folder
+
+
+@pytest.fixture(scope="session")
+def tiny_ycb_set(tmp_path_factory, ycb_dir) -> Path:
+    """An object set folder with TINY_YCB."""
+    return build_ycb_set(tmp_path_factory.mktemp("objects") / "tiny_ycb", ycb_dir, TINY_YCB)
 
 
 def ray_to_bodies(m, d, bodies, start, direction) -> float:

@@ -72,6 +72,42 @@ def test_observations_have_the_documented_blocks_and_are_finite(hand, objects):
     assert no_bps.get_observations()["policy"].shape[1] == expected - B
 
 
+def test_each_observation_switch_removes_its_block(hand, objects):
+    D, L = hand.D, hand.L
+    full = make_env(hand, objects, num_envs=2).get_observations()["policy"].shape[1]
+    widths = {"hand_state": 2 * D + 12 + 2 * L, "grasp_command": D + L + 7, "x_rel": 3, "d_hand": 3 * L,
+              "d_table": L}  # fmt: skip
+    for block, n in widths.items():
+        env = make_env(hand, objects, num_envs=2, cfg=TaskConfig(obs=ObservationConfig(**{block: False})))
+        assert env.get_observations()["policy"].shape[1] == full - n, block
+
+
+def test_the_baselines_observations_carry_no_grasp_type(hand, objects):
+    """rdg and graspxl see the wrist target but not the taxonomy: two types, same state, same input."""
+    D, L = hand.D, hand.L
+    widths = {
+        "rdg": (7 + D) + 2 * D + 2 * L + L + 3 + 7 + 3 * L,
+        "graspxl": 3 + 7 + 2 * D + 12 + 2 * L + 3 * L,
+    }
+    for kind, n in widths.items():
+        cfg = TaskConfig(obs=ObservationConfig(kind=kind))
+        env = make_env(hand, objects[:1], ["power_sphere", "tripod"], num_envs=2, cfg=cfg)
+        force(env, tax=[0, 1], azimuth=[0.3, 0.3], elevation=[0.5, 0.5], yaw=[0.0, 0.0], trial=[0, 0])
+        obs = env.get_observations()["policy"]
+        assert obs.shape == (2, n), kind
+        assert not torch.equal(env.cmd.q_ref[0], env.cmd.q_ref[1])
+        torch.testing.assert_close(obs[0], obs[1])
+        a = torch.rand(1, env.num_actions).expand(2, -1) * 2 - 1
+        obs = env.step(a)[0]["policy"]
+        assert torch.isfinite(obs).all()
+        if kind == "rdg":  # a_{t-1} leads the observation
+            torch.testing.assert_close(obs[:, : env.num_actions], a)
+    grit = make_env(hand, objects[:1], ["power_sphere", "tripod"], num_envs=2)
+    force(grit, tax=[0, 1], azimuth=[0.3, 0.3], elevation=[0.5, 0.5], yaw=[0.0, 0.0], trial=[0, 0])
+    obs = grit.get_observations()["policy"]
+    assert not torch.allclose(obs[0], obs[1])  # GRIT's o_g tells the two types apart
+
+
 def test_scripted_tripod_from_above_touches_with_its_engaged_links(hand, objects):
     """Bring the cube to the template's grasp centre, then close the fingers past q_ref."""
     cube = [o for o in objects if o.name == "077_rubiks_cube"]
@@ -147,6 +183,48 @@ def test_success_counts_exactly_3s_of_holding(hand, objects):
     t = lift_kinematically(env, [(20, 20 + 60), (20, 20 + 59)], check)  # steps of 0.05 s
     assert t == env.max_episode_length - 1
     assert env.last_episode["success"].tolist() == [1.0, 0.0]
+
+
+def test_episode_precision_and_mje_count_the_lifted_steps(hand, objects):
+    """Precision = intended over all object contacts and MJE (tau_eval 0.3), both over the steps the
+    object is 5 cm up; contacts are injected into world 0's state (intended on every step, one link
+    outside the template on every other step); world 1 never touches, so its precision is undefined."""
+    import dataclasses
+
+    from grit_cli.task.rewards import mje
+
+    env = make_env(hand, objects[:1], ["tripod"], num_envs=2)
+    force(env, tax=[0, 0], azimuth=[0.0, math.pi], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
+    engaged = int(torch.nonzero(env.cmd.b[0] > 0)[0])
+    outside = int(torch.nonzero(env.cmd.b[0] == 0)[0])
+    observe, calls = env._observe, [0]
+
+    def injected():
+        s, ft = observe()
+        c = torch.zeros_like(s.c)
+        c[0, engaged] = 1.0
+        c[0, outside] = float(calls[0] % 2)
+        calls[0] += 1
+        return dataclasses.replace(s, c=c), ft
+
+    env._observe = injected
+    expect = {"intended": 0.0, "all": 0.0, "mje": torch.zeros(2), "steps": 0}
+
+    def tally(t):
+        s = env.state
+        if float(s.obj_table[0] - env.obj_rest[0]) >= env.cfg.episode.success_height:
+            expect["intended"] += float(s.c[0, engaged])
+            expect["all"] += float(s.c[0].sum())
+            expect["mje"] += mje(s.q, env.cmd.q_ref, 0.3)
+            expect["steps"] += 1
+
+    lift_kinematically(env, [(20, 20 + 40), (20, 20 + 40)], tally)
+    assert expect["steps"] >= 40 and expect["all"] > expect["intended"]
+    ep = env.last_episode
+    assert float(ep["precision"][0]) == pytest.approx(expect["intended"] / expect["all"], rel=1e-5)
+    assert 0.5 < float(ep["precision"][0]) < 0.75
+    assert math.isnan(float(ep["precision"][1]))
+    torch.testing.assert_close(ep["mje"], expect["mje"] / expect["steps"], rtol=1e-4, atol=1e-7)
 
 
 def test_reward_phase_is_the_step_before_the_length_count(hand, objects, monkeypatch):

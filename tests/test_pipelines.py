@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from grit_cli.eval import paper_report
+from grit_cli.eval.tables import DASH
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "pipelines" / "paper.sh"
@@ -51,8 +52,21 @@ def test_paper_tiny_end_to_end_and_resume(tmp_path, ycb_dir, menagerie_root):
     steps = _steps(out)
     names = [s["step"].split("_", 1)[1] for s in steps]
     for n in ("teacher-grit", "teacher-rdg", "teacher-graspxl", "teacher-no-bps", "teacher-naive-sum-w1.0",
-              "distill", "plan", "eval-grit-all", "eval-grit-plan", "compare-table2"):  # fmt: skip
+              "teacher-rdg-mimic-w1.0", "teacher-graspxl-mimic-w1.0", "distill", "plan", "eval-grit-all",
+              "eval-grit-plan", "eval-rdg-mimic-w1.0", "compare-table2", "compare-fig5"):  # fmt: skip
         assert n in names
+    # Fig. 4's baselines see their own observation; Fig. 5's retrained ones GRIT's, with the mimic term
+    task = {n: json.loads((out / "runs" / n / "config.json").read_text())["config"]["task"]
+            for n in ("rdg", "graspxl", "rdg-mimic-w1.0", "graspxl-mimic-w1.0")}  # fmt: skip
+    assert task["rdg"]["obs"]["kind"] == "rdg" and task["graspxl"]["obs"]["kind"] == "graspxl"
+    assert task["rdg"]["reward"]["w_mimic"] is None
+    assert (
+        task["rdg-mimic-w1.0"]["obs"]["kind"] == "grit" and task["rdg-mimic-w1.0"]["reward"]["w_mimic"] == 1.0
+    )
+    fig5 = report.split("## Fig. 5: the mimic weight")[1].split("\n## ")[0]
+    for row in ("naive sum, w_mimic = 1.0", "RDG*, w_mimic = 1.0", "GraspXL*, w_mimic = 1.0"):
+        cells = [c.strip() for c in next(x for x in fig5.splitlines() if row in x).strip("|").split("|")]
+        assert cells[3] != DASH and cells[4] != DASH, cells  # its success rate was measured, on trials
     assert all(s["status"] == "0" for s in steps)
     # every evaluation the report links to exists, with real trials
     g = json.loads((out / "evals/grit/heldout_all/summary.json").read_text())

@@ -180,3 +180,65 @@ def test_rdg_contact_weights():
     assert t["r_contact"][0] == pytest.approx(1.5 * 5)
     assert t["r_dis"][0] == pytest.approx(-0.5 * 0.07)
     assert t["r_height"][0] == pytest.approx(0.0)  # all links 2 cm or more above the table
+
+
+def test_rdg_height_and_regularization():
+    # world 0: link heights 1 cm, 5 mm (clipped to 2 mm .. 2 cm) and 5 cm, one table contact with 4 N
+    s = make_state(
+        c_un=torch.tensor([[1.0, 0, 0], [0, 0, 0]]),
+        f_un=torch.tensor([[4.0, 0, 0], [0, 0, 0]]),
+        v_w=torch.tensor([[0.1, 0, 0], [0.5, 0, 0]]),  # world 1 above 0.25 m/s: x10
+        w_w=torch.tensor([[0.0, 2.0, 0], [0, 0, 0]]),
+        v_o=torch.tensor([[0.0, 0, 0.2], [0, 0, 0]]),
+        w_o=torch.tensor([[1.0, 0, 0], [0, 0, 0]]),
+        obj_pos=torch.tensor([[0.0, 0.03, 0.04], [0, 0, 0]]),
+    )
+    ft = make_features(d_table=torch.tensor([[0.01, 0.001, 0.05], [0.02, 0.02, 0.02]]))
+    t = R.rdg_reward(s, ft, ctx(), CFG)
+    heights = math.log(50 * 0.01) + math.log(50 * 0.002) + math.log(50 * 0.02)
+    assert t["r_height"][0] == pytest.approx(0.03 * heights - 1.0 - 0.5 * 4.0 * 0.05)
+    assert t["r_height"][1] == pytest.approx(0.0)
+    wrist = -0.1 - 0.1 * 2.0
+    obj = -15.0 * 0.2 - 0.2 * 1.0 - 5.0 * 0.05
+    assert t["r_reg"][0] == pytest.approx(wrist + obj)
+    assert t["r_reg"][1] == pytest.approx(-10.0 * 0.5)
+    c = ctx()
+    c.grasp_phase[:] = False  # in the lift the object is meant to move: only the wrist terms remain
+    assert R.rdg_reward(s, ft, c, CFG)["r_reg"][0] == pytest.approx(wrist)
+
+
+def test_graspxl_terms():
+    s = make_state(
+        c=torch.tensor([[1.0, 1, 0], [0, 0, 0]]),
+        f=torch.tensor([[100.0, 2.0, 0], [0, 0, 0]]),  # 100 N is capped at 5 x 1 kg x g
+        v_w=torch.tensor([[1.0, 0, 0], [0, 0, 0]]),
+        v_o=torch.tensor([[0.0, 0, 0], [1.0, 0, 0]]),  # -1.5: softened to -0.75
+    )
+    ft = make_features(
+        x_rel=torch.tensor([[0.03, 0, 0.04], [0, 0, 0]]),
+        d_w=torch.tensor([[0.0, 0, -1], [0, 1, 0]]),
+        d_link=torch.tensor([[0.0, 0.05, 1.0], [0, 0, 0]]),
+    )
+    t = R.graspxl_reward(s, ft, make_cmd(), ctx(), CFG)
+    assert t["r_goal"][0] == pytest.approx(-10.0 * 0.05)
+    assert t["r_goal"][1] == pytest.approx(-0.01 * math.sqrt(2))
+    contact = 2.0 + 0.5 * (5 * 9.81 + 2.0) * 0.05 + 0.3 * (1 + math.exp(-1.0) + math.exp(-20.0))
+    assert t["r_grasp"][0] == pytest.approx(contact - 0.001)
+    assert t["r_grasp"][1] == pytest.approx(0.3 * 3 - 0.75)
+    assert torch.allclose(t["total"], t["r_goal"] + t["r_grasp"])
+
+
+def test_w_mimic_weights_the_additive_formulations_only():
+    s = make_state(q=torch.tensor([[1.5, 0, 0, 0], [0, 0, 0, 0]]))  # world 0 off its template
+    ft = make_features()
+    a_mimic = R.alpha_mimic(s, make_cmd(), CFG)
+    assert a_mimic[0] < 0.5 and a_mimic[1] == pytest.approx(1.0)
+    for name in ("rdg", "graspxl"):
+        own = R.compute(s, ft, make_cmd(), ctx(), RewardConfig(formulation=name))  # default: their reward
+        parts = sum(v for k, v in own.items() if k.startswith(f"{name}/"))
+        assert torch.allclose(own["total"], parts)
+        mim = R.compute(s, ft, make_cmd(), ctx(), RewardConfig(formulation=name, w_mimic=0.5))
+        assert torch.allclose(mim["total"], parts + 0.5 * a_mimic)
+    assert RewardConfig(formulation="naive-sum").mimic_weight == 1.0
+    assert RewardConfig(formulation="rdg").mimic_weight == 0.0
+    assert RewardConfig(formulation="grit", w_mimic=3.0).mimic_weight == 0.0

@@ -9,7 +9,7 @@ from grit_cli.assets.objectset import load_object_set
 from grit_cli.hands import load_hand
 from grit_cli.sim.backend import object_model
 from grit_cli.sim.cpu import CpuBackend
-from grit_cli.sim.scene import OBJECT_BODY, OBJECT_JOINT, build_scene
+from grit_cli.sim.scene import OBJECT_BODY, OBJECT_JOINT, TABLE_GEOM, build_scene
 from grit_cli.taxonomy.templates import load_templates
 
 
@@ -69,6 +69,49 @@ def test_contact_sensors_match_mj_contactForce(hand, scene):
         got_n[l] += d.sensordata[a]
         got_f[l] += d.sensordata[a + 1 : a + 4]
     np.testing.assert_array_equal(got_n, expect_n)
+    np.testing.assert_allclose(got_f, expect_f, rtol=1e-6, atol=1e-6)
+
+
+def test_table_contact_sensors_match_mj_contactForce(hand, scene):
+    """The unintended-contact readings (c_un, f_un of r_pen): the open hand lowered onto the table."""
+    m = object_model(scene.master, scene.fields, 0)
+    d = mujoco.MjData(m)
+    adr = m.jnt_qposadr[m.joint(OBJECT_JOINT).id]
+    table = m.geom(TABLE_GEOM).id
+    body_link = {m.body(b).id: l for l, bodies in enumerate(hand.link_bodies) for b in bodies}
+    down = [0.0, 1.0, 0.0, 0.0]  # the wrist turned over: the fingers reach down to the table
+    for z in np.linspace(0.3, 0.0, 61):  # lower until several links press into the table
+        hand.set_wrist_pose(m, d, [0.0, 0.0, z], down)
+        d.qpos[adr : adr + 3] = [0.4, 0.4, 0.1]  # the object out of the way
+        mujoco.mj_forward(m, d)
+        touching = {body_link.get(m.geom_bodyid[g]) for c in d.contact[: d.ncon] for g in (c.geom1, c.geom2)
+                    if table in (c.geom1, c.geom2) and g != table}  # fmt: skip
+        if len(touching - {None}) >= 3:
+            break
+    expect_n = np.zeros(hand.L)
+    expect_f = np.zeros((hand.L, 3))
+    for i in range(d.ncon):
+        c = d.contact[i]
+        if table not in (c.geom1, c.geom2):
+            continue
+        other = c.geom2 if c.geom1 == table else c.geom1
+        link = body_link.get(m.geom_bodyid[other])
+        if link is None:
+            continue
+        f6 = np.zeros(6)
+        mujoco.mj_contactForce(m, d, i, f6)
+        f_world = c.frame.reshape(3, 3).T @ f6[:3]  # force on geom2, from geom1
+        expect_n[link] += 1
+        expect_f[link] += f_world if c.geom2 == table else -f_world  # the force the link exerts on the table
+    assert (expect_n > 0).sum() >= 3, "the setup should press several links into the table"
+    idx = scene.index
+    got_n = np.zeros(hand.L)
+    got_f = np.zeros((hand.L, 3))
+    for a, l in zip(idx.table_sensor_adr, idx.table_sensor_link, strict=True):
+        got_n[l] += d.sensordata[a]
+        got_f[l] += d.sensordata[a + 1 : a + 4]
+    np.testing.assert_array_equal(got_n, expect_n)
+    assert np.abs(expect_f).max() > 1e-3  # the contacts carry force
     np.testing.assert_allclose(got_f, expect_f, rtol=1e-6, atol=1e-6)
 
 

@@ -200,6 +200,21 @@ def test_missing_object_set_fails_with_one_sentence(tmp_path: Path, menagerie_ro
     assert not (tmp_path / "runs").exists()
 
 
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (("--w-mimic", "0.5"), "additive reward"),  # grit has no mimic weight to set
+        (("--obs", "rgb"), "--obs"),
+        (("--reward", "sum"), "--reward"),
+    ],
+)
+def test_reward_and_observation_options_are_checked(object_set: Path, tmp_path: Path, args, words):
+    r = train(tmp_path, "--iterations", "1", *args, objects=object_set)
+    assert r.returncode == 2 and words in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "runs").exists()
+
+
 def test_ctrl_c_saves_a_checkpoint_first(object_set: Path, tmp_path: Path):
     args = [sys.executable, "-m", "grit_cli", "train-teacher", "--templates", str(TEMPLATES),
             "--taxonomy", "tripod", "--objects", str(object_set), "--num-envs", "2", "--device", "cpu",

@@ -13,9 +13,9 @@ from grit_cli.cli.common import ConfigFile, Debug, Force, Json, Quiet, Set, setu
 from grit_cli.config import field_help
 from grit_cli.errors import GritError
 from grit_cli.rl.config import TrainTeacherOptions
+from grit_cli.task.config import OBSERVATIONS, REWARDS
 
 _H = field_help(TrainTeacherOptions)
-REWARDS = ("grit", "naive-sum", "rdg", "graspxl")
 
 
 def parse_duration(text: str) -> float:
@@ -63,7 +63,20 @@ def register(app: typer.Typer) -> None:
             str | None, typer.Option("--reward", help=f"Reward: {', '.join(REWARDS)} (default grit).")
         ] = None,
         w_mimic: Annotated[
-            float | None, typer.Option("--w-mimic", help="Weight of alpha_mimic in the naive-sum reward.")
+            float | None,
+            typer.Option(
+                "--w-mimic",
+                help="Weight of alpha_mimic added to an additive reward (naive-sum: default 1; rdg, graspxl: "
+                "default 0, their own reward).",
+            ),
+        ] = None,
+        obs: Annotated[
+            str | None,
+            typer.Option(
+                "--obs",
+                help=f"Teacher observation: {', '.join(OBSERVATIONS)} (default grit; rdg and graspxl: the "
+                "baselines' own, without the grasp type).",
+            ),
         ] = None,
         no_bps: Annotated[
             bool, typer.Option("--no-bps", help="Leave the basis-point-set features out of the observation.")
@@ -104,6 +117,8 @@ def register(app: typer.Typer) -> None:
         setup(quiet, json, debug)
         if reward is not None and reward not in REWARDS:
             raise GritError(f"unknown --reward '{reward}': use one of {', '.join(REWARDS)}")
+        if obs is not None and obs not in OBSERVATIONS:
+            raise GritError(f"unknown --obs '{obs}': use one of {', '.join(OBSERVATIONS)}")
         if backend not in ("auto", "warp", "cpu"):
             raise GritError(f"unknown --backend '{backend}': use auto, warp or cpu")
         if split is not None and split not in ("train", "test", "all"):
@@ -113,6 +128,8 @@ def register(app: typer.Typer) -> None:
             overrides.append(f'task.reward.formulation="{reward}"')
         if w_mimic is not None:
             overrides.append(f"task.reward.w_mimic={w_mimic}")
+        if obs is not None:
+            overrides.append(f'task.obs.kind="{obs}"')
         if no_bps:
             overrides.append("task.obs.bps=false")
         if time_limit is not None:

@@ -125,46 +125,66 @@ def table_ii(out: Path, eval_set: str) -> Table:
     return Table("Table II: visual features and reward formulation", header, rows, notes)
 
 
-def fig5_rows(out: Path, eval_set: str, weights: Sequence[str]) -> list[tuple[str, dict[str, Any] | None]]:
-    """(label, summary) of each naive-sum run of the w_mimic sweep, then GRIT's."""
-    rows = [(f"naive sum, w_mimic = {w}", _eval(out, f"naive-sum-w{w}", eval_set, "all")) for w in weights]
-    return rows + [("GRIT (multiplicative, no weight)", _eval(out, "grit", eval_set, "all"))]
+# Fig. 5's swept formulations: (label, run-name prefix); run <prefix>-w<w> for each weight w
+FIG5_SERIES = (("naive sum", "naive-sum"), ("RDG*", "rdg-mimic"), ("GraspXL*", "graspxl-mimic"))
+Fig5Row = tuple[str, str | None, dict[str, Any] | None]  # (series, w_mimic or None for GRIT, summary)
 
 
-def fig5_table(rows: Sequence[tuple[str, dict[str, Any] | None]]) -> Table:
-    """Fig. 5 as a table: MJE, contact precision and success for each w_mimic and for GRIT."""
+def fig5_rows(out: Path, eval_set: str, weights: Sequence[str]) -> list[Fig5Row]:
+    """Each additive formulation at each w_mimic of the sweep (the baselines retrained with the
+    taxonomy's observation and mimic term: the paper's asterisk), then GRIT's."""
+    rows: list[Fig5Row] = [
+        (series, w, _eval(out, f"{prefix}-w{w}", eval_set, "all"))
+        for series, prefix in FIG5_SERIES
+        for w in weights
+    ]
+    return rows + [("GRIT (multiplicative, no weight)", None, _eval(out, "grit", eval_set, "all"))]
+
+
+def fig5_table(rows: Sequence[Fig5Row]) -> Table:
+    """Fig. 5 as a table: MJE, contact precision and success for each formulation and w_mimic, and GRIT."""
     body = []
-    for name, s in rows:
+    for series, w, s in rows:
         s = s or {}
+        name = series if w is None else f"{series}, w_mimic = {w}"
         body.append([text(name), num(s.get("mje"), 3), num(s.get("precision"), 3), pct(s.get("success"))])
         body[-1].append(Cell(s.get("trials"), f"{s.get('trials', 0):,}" if s else DASH))
     notes = [
         "The paper shows Fig. 5 only as bars (no numbers in its text): its claim is that the additive "
-        "baseline trades MJE, precision and success against each other as w_mimic changes while GRIT "
+        "formulations (RDG* and GraspXL*: retrained with the taxonomy's observation and + w_mimic * "
+        "alpha_mimic) trade MJE, precision and success against each other as w_mimic changes while GRIT "
         "stays strong on all three without a weight to tune."
     ]
     header = ["Policy", "MJE [rad] ↓", "Prec. ↑", "SR [%] ↑", "Trials"]
     return Table("Fig. 5: sensitivity to the mimic weight", header, body, notes)
 
 
-def fig5_plot(rows: Sequence[tuple[str, dict[str, Any] | None]], weights: Sequence[str], path: Path) -> bool:
-    """Fig. 5's three panels (MJE, precision, success vs w_mimic, GRIT as a line); False without data."""
+def fig5_plot(rows: Sequence[Fig5Row], path: Path) -> bool:
+    """Fig. 5's three panels (MJE, precision, success vs w_mimic per formulation, GRIT as a line);
+    False without data."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    sweep, grit = rows[:-1], rows[-1][1]
-    if grit is None and not any(s for _, s in sweep):
+    sweep = [r for r in rows if r[1] is not None]
+    grit = next((s for _, w, s in rows if w is None), None)
+    if grit is None and not any(s for _, _, s in sweep):
         return False
     fig, axes = plt.subplots(1, 3, figsize=(11, 3.2))
+    colors = dict(zip([name for name, _ in FIG5_SERIES], ("tab:orange", "tab:green", "tab:red"), strict=True))
     for ax, (key, title, scale) in zip(
         axes, (("mje", "Joint error [rad] ↓", 1), ("precision", "Contact precision ↑", 1),
                ("success", "Success rate [%] ↑", 100)), strict=True,
     ):  # fmt: skip
-        xs = [float(w) for w, (_, s) in zip(weights, sweep, strict=True) if s and s.get(key) is not None]
-        ys = [scale * s[key] for _, s in sweep if s and s.get(key) is not None]
-        ax.plot(xs, ys, "o-", color="tab:orange", label="naive sum")
+        for series, color in colors.items():
+            pts = [
+                (float(w), scale * s[key])
+                for n, w, s in sweep
+                if n == series and s and s.get(key) is not None
+            ]
+            if pts:
+                ax.plot(*zip(*pts, strict=True), "o-", color=color, label=series)
         if grit and grit.get(key) is not None:
             ax.axhline(scale * grit[key], color="tab:blue", label="GRIT")
         ax.set_xscale("log")
@@ -281,7 +301,7 @@ def write_paper_report(
 
     rows = fig5_rows(out, eval_set, weights)
     md += ["## Fig. 5: the mimic weight w_mimic", "", fig5_table(rows).markdown()]
-    if fig5_plot(rows, weights, out / "fig5_mimic_weight.png"):
+    if fig5_plot(rows, out / "fig5_mimic_weight.png"):
         md += ["![Fig. 5](fig5_mimic_weight.png)", ""]
 
     md += ["## Table II: ablations", "", table_ii(out, eval_set).markdown()]

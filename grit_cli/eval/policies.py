@@ -131,7 +131,8 @@ def describe(kind: str, name: str, run: str, task: TaskConfig, **extra: Any) -> 
         "run": run,
         "formulation": r.formulation,
         "bps": task.obs.bps,
-        "w_mimic": r.w_mimic,
+        "obs": task.obs.kind,
+        "w_mimic": None if r.formulation == "grit" else r.mimic_weight,
         "task": to_dict(task),
     }
     info.update(extra)
@@ -145,7 +146,9 @@ def label(info: Mapping[str, Any]) -> str:
     bits = [str(info.get("formulation", "?"))]
     if info.get("bps") is False:
         bits.append("no BPS")
-    if info.get("formulation") == "naive-sum":
+    if info.get("obs", "grit") != "grit":
+        bits.append(f"{info['obs']} observation")
+    if info.get("formulation") == "naive-sum" or (info.get("w_mimic") or 0) > 0:
         bits.append(f"w_mimic={info.get('w_mimic')}")
     return f"{info.get('name', '?')} ({', '.join(bits)})"
 

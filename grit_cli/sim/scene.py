@@ -43,15 +43,20 @@ class PhysicsConfig:
     steps, CPU backend): impratio 10 blew up 2.5 worlds per 1000 steps (light objects spun up between the
     fingers and the table), impratio 1 none (pyramidal cones with impratio 1: none either)."""
     solver_iterations: int = 20
+    """Newton solver cap. Measured on the warp backend (CPU device, YCB objects, random actions): mean 4.6,
+    p99 9, max 14 iterations to MuJoCo's tolerance, so 20 rarely binds."""
     ls_iterations: int = 10
     object_condim: int = 4
     """Object contacts with torsional friction, so a two-finger pinch resists spinning about its axis."""
     object_friction: tuple[float, float, float] = (1.0, 0.01, 0.0001)
     table_friction: tuple[float, float, float] = (0.8, 0.005, 0.0001)
     nconmax: int = 96
-    """Contacts per world for the warp backend (overflow is detected and the world reset)."""
+    """Contacts per world for the warp backend (overflow is detected and the world reset). Measured
+    with the example teacher grasping the 6 YCB objects of docs/examples (36 worlds x 260 steps, C
+    MuJoCo): mean 17, p99 55, max 73 contacts per world."""
     njmax: int = 600
-    """Constraint rows per world for the warp backend."""
+    """Constraint rows per world for the warp backend: same run, mean 97, p99 251, max 316 (elliptic
+    cones: condim 4 object contacts take 4 rows each, plus joint limits and the wrist weld)."""
 
 
 @dataclasses.dataclass

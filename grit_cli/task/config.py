@@ -7,11 +7,14 @@ gives none. Every coefficient is a config key, e.g. `--set reward.gamma_m=5`.
 from __future__ import annotations
 
 import dataclasses
-from typing import Literal
+from typing import Literal, get_args
 
 from grit_cli.sim.scene import PhysicsConfig
 
 RewardName = Literal["grit", "naive-sum", "rdg", "graspxl"]
+REWARDS: tuple[str, ...] = get_args(RewardName)
+ObservationName = Literal["grit", "rdg", "graspxl"]
+OBSERVATIONS: tuple[str, ...] = get_args(ObservationName)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -69,6 +72,10 @@ class ResetConfig:
 class ObservationConfig:
     """Blocks of the teacher observation; switch one off for an ablation (e.g. bps=false)."""
 
+    kind: ObservationName = "grit"
+    """grit: the blocks below. rdg, graspxl: the baselines' teacher observations on our state, with
+    the wrist target but no grasp type (the paper's Fig. 4; shared/docs/baselines.md); the switches
+    below apply to grit only."""
     hand_state: bool = True
     """s_h = [q, qbar- - q, v_w, w_w, v_o, w_o, c, f]."""
     grasp_command: bool = True
@@ -118,10 +125,21 @@ class RewardConfig:
     lambda_un_c: float = 0.5
     lambda_un_i: float = 0.5
     """r_pen: unintended (hand-table) contacts and impulses."""
-    w_mimic: float = 1.0
-    """naive-sum: r = r_h + r_o - r_pen + w_mimic * alpha_mimic."""
+    w_mimic: float | None = None
+    """Weight of alpha_mimic added to the additive formulations (naive-sum: r = r_h + r_o - r_pen +
+    w_mimic * alpha_mimic; rdg, graspxl: their reward + w_mimic * alpha_mimic, the paper's Fig. 5
+    retraining). None: 1 for naive-sum, 0 for rdg and graspxl (their own rewards). grit: unused."""
     tau_eval: float = 0.3
     """MJE tolerance of the paper's metric."""
+
+    @property
+    def mimic_weight(self) -> float:
+        """w_mimic as the additive formulations use it (0 for grit, which gates with alpha_mimic)."""
+        if self.formulation == "grit":
+            return 0.0
+        if self.w_mimic is not None:
+            return self.w_mimic
+        return 1.0 if self.formulation == "naive-sum" else 0.0
 
 
 @dataclasses.dataclass(frozen=True)

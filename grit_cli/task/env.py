@@ -293,7 +293,7 @@ class GraspEnv:
         return self._obs(self.state, self.features)
 
     def _obs(self, s: GraspState, ft: Features) -> TensorDict:
-        blocks = O.teacher_blocks(s, ft, self.cmd, self.q_target, self.cfg.obs)
+        blocks = O.teacher_blocks(s, ft, self.cmd, self.q_target, self.action, self.cfg.obs)
         policy = torch.cat(list(blocks.values()), dim=-1)
         t = self.episode_length_buf.float() / self.max_episode_length
         lifted = (s.obj_table - self.obj_rest)[:, None]

@@ -16,24 +16,59 @@ from grit_cli.task.geometry import quat_conj, quat_mul
 from grit_cli.task.state import GraspState
 
 
+def joint_state(s: GraspState, q_target_prev: torch.Tensor) -> torch.Tensor:
+    """[q, qbar- - q]: joint angles and the PD tracking error (the joint torque over the gain)."""
+    return torch.cat((s.q, q_target_prev - s.q), dim=-1)
+
+
+def velocities(s: GraspState) -> torch.Tensor:
+    """[v_w, w_w, v_o, w_o] in the wrist frame."""
+    return s.to_wrist(torch.stack((s.v_w, s.w_w, s.v_o, s.w_o), dim=1)).reshape(s.q.shape[0], 12)
+
+
+def contact_state(s: GraspState, cfg: ObservationConfig) -> torch.Tensor:
+    """[c, f] per link, forces as log1p(f / force_scale)."""
+    return torch.cat((s.c, torch.log1p(s.f / cfg.force_scale)), dim=-1)
+
+
 def hand_state(s: GraspState, q_target_prev: torch.Tensor, cfg: ObservationConfig) -> torch.Tensor:
     """s_h = [q, qbar- - q, v_w, w_w, v_o, w_o, c, f]."""
-    W = s.q.shape[0]
-    vel = s.to_wrist(torch.stack((s.v_w, s.w_w, s.v_o, s.w_o), dim=1)).reshape(W, 12)
-    return torch.cat((s.q, q_target_prev - s.q, vel, s.c, torch.log1p(s.f / cfg.force_scale)), dim=-1)
+    return torch.cat((joint_state(s, q_target_prev), velocities(s), contact_state(s, cfg)), dim=-1)
+
+
+def wrist_command(s: GraspState, cmd: GraspCommand) -> torch.Tensor:
+    """wbar_w: the rotation from the current wrist to the target (w >= 0), the target approach direction."""
+    rel = quat_mul(quat_conj(s.wrist_quat), cmd.wrist_quat)
+    rel = rel * torch.sign(rel[:, :1] + 1e-9)
+    return torch.cat((rel, s.to_wrist(cmd.d_trgt)), dim=-1)
 
 
 def grasp_command(s: GraspState, cmd: GraspCommand) -> torch.Tensor:
-    """o_g = [q_ref - q, b, wbar_w]; wbar_w as the rotation from the current wrist to the target (w >= 0)."""
-    rel = quat_mul(quat_conj(s.wrist_quat), cmd.wrist_quat)
-    rel = rel * torch.sign(rel[:, :1] + 1e-9)
-    return torch.cat((cmd.q_ref - s.q, cmd.b, rel, s.to_wrist(cmd.d_trgt)), dim=-1)
+    """o_g = [q_ref - q, b, wbar_w]."""
+    return torch.cat((cmd.q_ref - s.q, cmd.b, wrist_command(s, cmd)), dim=-1)
 
 
 def teacher_blocks(
-    s: GraspState, ft: Features, cmd: GraspCommand, q_target_prev: torch.Tensor, cfg: ObservationConfig
+    s: GraspState,
+    ft: Features,
+    cmd: GraspCommand,
+    q_target_prev: torch.Tensor,
+    prev_action: torch.Tensor,
+    cfg: ObservationConfig,
 ) -> dict[str, torch.Tensor]:
+    """The teacher observation of `cfg.kind` as name -> (W, n) blocks, in the order they are concatenated."""
     W = s.q.shape[0]
+    d_hand = s.to_wrist(ft.d_hand).reshape(W, -1)
+    if cfg.kind == "rdg":  # a_{t-1}, q, q_target - q, contacts and impulses, link heights, hand centre,
+        # wrist orientation error, per-link vectors to the nearest object point: no grasp type
+        return {"prev_action": prev_action, "joints": joint_state(s, q_target_prev),
+                "contacts": contact_state(s, cfg), "d_table": ft.d_table, "x_rel": s.to_wrist(ft.x_rel),
+                "wrist_command": wrist_command(s, cmd), "d_hand": d_hand}  # fmt: skip
+    if cfg.kind == "graspxl":  # hand-centre and wrist errors, q, PD error (for torques), velocities,
+        # contacts and impulses, per-link vectors to the graspable surface (all of it here): no grasp type
+        return {"x_rel": s.to_wrist(ft.x_rel), "wrist_command": wrist_command(s, cmd),
+                "joints": joint_state(s, q_target_prev), "velocities": velocities(s),
+                "contacts": contact_state(s, cfg), "d_hand": d_hand}  # fmt: skip
     blocks: dict[str, torch.Tensor] = {}
     if cfg.hand_state:
         blocks["hand_state"] = hand_state(s, q_target_prev, cfg)
@@ -42,7 +77,7 @@ def teacher_blocks(
     if cfg.x_rel:
         blocks["x_rel"] = s.to_wrist(ft.x_rel)
     if cfg.d_hand:
-        blocks["d_hand"] = s.to_wrist(ft.d_hand).reshape(W, -1)
+        blocks["d_hand"] = d_hand
     if cfg.d_table:
         blocks["d_table"] = ft.d_table
     if cfg.bps and ft.bps is not None:

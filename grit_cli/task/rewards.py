@@ -6,6 +6,8 @@ formulation does and returns every term, logged as reward/<name>:
   naive-sum  r = r_h + r_o - r_pen + w_mimic * alpha_mimic   (the paper's additive variant)
   rdg        RobustDexGrasp's additive reward (shared/docs/baselines.md), on our state
   graspxl    GraspXL's additive reward, the whole surface graspable
+rdg and graspxl add w_mimic * alpha_mimic too when w_mimic > 0: the paper's Fig. 5 retrains the
+baselines with the taxonomy's mimic term (RewardConfig.mimic_weight has the defaults).
 """
 
 from __future__ import annotations
@@ -73,7 +75,10 @@ def r_o(s: GraspState, cmd: GraspCommand, cfg: RewardConfig) -> torch.Tensor:
 
 
 def alpha_obj(s: GraspState, ctx: RewardContext, cfg: RewardConfig) -> tuple[torch.Tensor, torch.Tensor]:
-    """(alpha_vel, alpha_xy) of the object: attenuate fast object motion and lateral displacement."""
+    """(alpha_vel, alpha_xy) of the object: attenuate fast object motion and lateral displacement.
+
+    x_obj^xy is read in the grasp frame as the task sets it up: origin at the object's start, z up
+    (the lift direction), so sliding or pushing the object counts and lifting it does not."""
     vel = torch.exp(-cfg.gamma_ov * (s.v_o.square().sum(-1) + cfg.eta_o * s.w_o.square().sum(-1)))
     xy = torch.exp(-cfg.gamma_xy * (s.obj_pos[:, :2] - ctx.obj_start[:, :2]).norm(dim=-1))
     return vel, xy
@@ -173,15 +178,13 @@ def compute(
     if cfg.formulation == "grit":
         terms["total"] = terms["r_h"] * terms["alpha_h"] + terms["r_o"] * terms["alpha_o"] - terms["r_pen"]
     elif cfg.formulation == "naive-sum":
-        terms["total"] = terms["r_h"] + terms["r_o"] - terms["r_pen"] + cfg.w_mimic * a_mimic
-    elif cfg.formulation == "rdg":
-        parts = rdg_reward(s, ft, ctx, cfg)
-        terms.update({f"rdg/{k}": v for k, v in parts.items() if k != "total"})
-        terms["total"] = parts["total"]
-    elif cfg.formulation == "graspxl":
-        parts = graspxl_reward(s, ft, cmd, ctx, cfg)
-        terms.update({f"graspxl/{k}": v for k, v in parts.items() if k != "total"})
-        terms["total"] = parts["total"]
+        terms["total"] = terms["r_h"] + terms["r_o"] - terms["r_pen"] + cfg.mimic_weight * a_mimic
+    elif cfg.formulation in ("rdg", "graspxl"):
+        parts = (
+            rdg_reward(s, ft, ctx, cfg) if cfg.formulation == "rdg" else graspxl_reward(s, ft, cmd, ctx, cfg)
+        )
+        terms.update({f"{cfg.formulation}/{k}": v for k, v in parts.items() if k != "total"})
+        terms["total"] = parts["total"] + cfg.mimic_weight * a_mimic
     else:
         raise ValueError(f"unknown reward formulation {cfg.formulation!r}")
     return terms

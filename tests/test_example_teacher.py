@@ -1,0 +1,47 @@
+"""The committed example teacher (docs/examples/teacher_cpu_ycb6_2types) still grasps and lifts.
+
+It was trained by this code (BENCHMARKS.md, train-teacher "CPU run 3"): a change to the observation,
+the physics or the task that breaks it fails here. Keep such a change compatible, or retrain the
+example (the command is in its README) and commit the new one.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+from conftest import ROOT, build_ycb_set, run_grit
+
+EXAMPLE = ROOT / "docs" / "examples" / "teacher_cpu_ycb6_2types"
+
+
+@pytest.fixture(scope="module")
+def brick(tmp_path_factory, ycb_dir) -> Path:
+    """The foam brick: one of the example's training objects, lifted in 62 % of its protocol trials."""
+    return build_ycb_set(tmp_path_factory.mktemp("objects") / "brick", ycb_dir, ("061_foam_brick",))
+
+
+def test_the_example_teacher_lifts_the_brick(brick: Path, menagerie_root: Path, tmp_path: Path):
+    r = run_grit(
+        "eval", str(EXAMPLE), "--objects", str(brick), "-t", "power_sphere", "-t", "medium_wrap",
+        "--set", "protocol.trials=2", "--device", "cpu", "--out", str(tmp_path / "eval"), "--json", "--quiet",
+        cwd=ROOT, env={"MENAGERIE_ROOT": str(menagerie_root)},
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr[-2000:]
+    s = json.loads(r.stdout)
+    assert s["trials"] == 32  # 2 types x 8 approach directions x 2 trials
+    # the committed protocol run (docs/examples/eval_cpu_ycb6_2types) lifts it in 62 % of 480 trials
+    assert s["success"] >= 8 / 32, s["success"]
+    assert s["precision"] > 0.8  # the lifts use the template's links
+
+
+def test_the_example_holds_the_policy_only_and_says_so_on_resume(menagerie_root: Path, tmp_path: Path):
+    run = tmp_path / "teacher"
+    shutil.copytree(EXAMPLE, run)
+    r = run_grit("train-teacher", "--resume", str(run), "--iterations", "1", "--device", "cpu", cwd=ROOT,
+                 env={"MENAGERIE_ROOT": str(menagerie_root)})  # fmt: skip
+    assert r.returncode == 2 and "policy only" in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert sorted(p.name for p in run.iterdir()) == sorted(p.name for p in EXAMPLE.iterdir())
