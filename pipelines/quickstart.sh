@@ -27,6 +27,16 @@ step "grit eval: the protocol at 1 trial per direction, the planner's choices"
 grit eval runs/teacher --objects builtin4 --plan plans/builtin4 --set protocol.trials=1 --device cpu \
   --num-envs 16
 
+YCB_DIR="$SHARED/data/ycb"
+if [ -f "$YCB_DIR/manifest.json" ]; then
+  step "grit eval: the committed example teacher (70 CPU minutes of PPO) lifting the YCB foam brick, one video"
+  grit assets --from "$YCB_DIR" --only 061_foam_brick --name brick --set drop_test=false
+  grit eval "$ROOT/docs/examples/teacher_cpu_ycb6_2types" --objects brick --taxonomy power_sphere \
+    --set protocol.trials=1 --device cpu --video 1
+else
+  echo "(no YCB meshes at $YCB_DIR: the example teacher's evaluation is left out)" >&2
+fi
+
 echo "quick start finished; results are in $GRIT_HOME:" >&2
 echo "  objects/builtin4  taxonomies/shadow_hand  runs/teacher  runs/student  plans/builtin4  evals/" >&2
 ls -d "$GRIT_HOME"/evals/*/* 2>/dev/null
