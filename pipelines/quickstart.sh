@@ -29,10 +29,10 @@ grit eval runs/teacher --objects builtin4 --plan plans/builtin4 --set protocol.t
 
 YCB_DIR="$SHARED/data/ycb"
 if [ -f "$YCB_DIR/manifest.json" ]; then
-  step "grit eval: the committed example teacher (70 CPU minutes of PPO) lifting the YCB foam brick, one video"
+  step "grit eval: the committed example teacher (70 CPU minutes of PPO) on the YCB foam brick, 4 videos"
   grit assets --from "$YCB_DIR" --only 061_foam_brick --name brick --set drop_test=false
   grit eval "$ROOT/docs/examples/teacher_cpu_ycb6_2types" --objects brick --taxonomy power_sphere \
-    --set protocol.trials=1 --device cpu --video 1
+    --set protocol.trials=1 --device cpu --video 4
 else
   echo "(no YCB meshes at $YCB_DIR: the example teacher's evaluation is left out)" >&2
 fi
