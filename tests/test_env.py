@@ -108,6 +108,20 @@ def test_the_baselines_observations_carry_no_grasp_type(hand, objects):
     assert not torch.allclose(obs[0], obs[1])  # GRIT's o_g tells the two types apart
 
 
+def test_preshaped_reset_starts_between_the_open_hand_and_the_template(hand, objects):
+    from grit_cli.task.config import ResetConfig
+
+    cfg = TaskConfig(reset=ResetConfig(preshape=0.5))
+    env = make_env(hand, objects, ["power_sphere", "tripod"], num_envs=2, cfg=cfg)
+    force(env, tax=[0, 1], azimuth=[0.3, 0.3], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
+    half = 0.5 * (env.q_open + env.cmd.q_ref)
+    torch.testing.assert_close(env.state.q, half, atol=1e-4, rtol=0)
+    torch.testing.assert_close(env.q_target, half)
+    for _ in range(5):  # the start is at rest: no contact with the object, nothing explodes
+        env.step(torch.zeros(2, env.num_actions))
+    assert int(env.n_failed) == 0 and not env.state.c.any()
+
+
 def test_scripted_tripod_from_above_touches_with_its_engaged_links(hand, objects):
     """Bring the cube to the template's grasp centre, then close the fingers past q_ref."""
     cube = [o for o in objects if o.name == "077_rubiks_cube"]

@@ -66,6 +66,8 @@ class ResetConfig:
     min_wrist_height: float = 0.04
     yaw: bool = True
     """Random object yaw about the table normal."""
+    preshape: float = 0.0
+    """Start the fingers at q_open + preshape * (q_ref - q_open): 0 the open hand, 1 the template."""
 
 
 @dataclasses.dataclass(frozen=True)

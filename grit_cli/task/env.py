@@ -163,6 +163,14 @@ class GraspEnv:
         self.q_open = self.q_limits.clamp(min=0.0)[:, 0].clamp(max=self.q_limits[:, 1])
         hand.set_q(m, d, self.q_open.cpu().numpy())
         self.qpos_open = t(d.qpos.copy())
+        # or pre-shaped toward each template (reset.preshape): start joints and qpos per taxonomy
+        k = self.cfg.reset.preshape
+        self.q_start = self.q_open + k * (self.templates.q_ref.to(dev) - self.q_open)
+        starts = []
+        for q in self.q_start.cpu().numpy():
+            hand.set_q(m, d, q)
+            starts.append(d.qpos.copy())
+        self.qpos_start = t(np.stack(starts))
         W, A = num_envs, self.num_actions
         self.cmd = GraspCommand.empty(W, self.templates, dev)
         self.q_target = self.q_open.repeat(W, 1)
@@ -244,7 +252,8 @@ class GraspEnv:
         noise = torch.stack([self._uniform(-1.0, 1.0, W, 6 + k) for k in range(3)], -1) * rc.position_noise
         wp = palm - quat_apply(wq, palm_offset.expand(W, 3)) + noise
         wp[:, 2] = wp[:, 2].clamp(min=rc.min_wrist_height)
-        qpos = self.qpos_open.expand(W, -1).clone()
+        qpos = self.qpos_start[tax].clone()
+        q0 = self.q_start[tax]
         h, o = self.scene.index.hand_qpos, self.scene.index.object_qpos
         qpos[:, h : h + 3], qpos[:, h + 3 : h + 7] = wp, wq
         qpos[:, o : o + 3], qpos[:, o + 3 : o + 7] = op, oq
@@ -253,10 +262,10 @@ class GraspEnv:
         self.sim.set("mocap_pos", wp[:, None], mask)
         self.sim.set("mocap_quat", wq[:, None], mask)
         ctrl = torch.zeros(W, self.scene.master.nu, device=dev)
-        ctrl[:, self._idx["actuators"]] = self.q_open
+        ctrl[:, self._idx["actuators"]] = q0
         self.sim.set("ctrl", ctrl, mask)
         m1 = mask[:, None]
-        self.q_target.copy_(torch.where(m1, self.q_open.expand(W, -1), self.q_target))
+        self.q_target.copy_(torch.where(m1, q0, self.q_target))
         self.action.masked_fill_(m1, 0.0)
         self.prev_action.masked_fill_(m1, 0.0)
         self.obj_start.copy_(torch.where(m1, op, self.obj_start))
