@@ -18,7 +18,7 @@ if [ ! -f "$stamp" ] || [ "$ROOT/pyproject.toml" -nt "$stamp" ]; then
   touch "$stamp"
 fi
 # Offline data for tests and the quick start when the shared folder is beside the project.
-SHARED="${GRIT_SHARED:-$ROOT/../shared}"
+SHARED="$(realpath -m "${GRIT_SHARED:-$ROOT/../shared}")"
 if [ -d "$SHARED/data/menagerie" ] && [ -z "${MENAGERIE_ROOT:-}" ]; then
   export MENAGERIE_ROOT="$SHARED/data/menagerie"
 fi

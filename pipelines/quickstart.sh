@@ -31,8 +31,12 @@ YCB_DIR="$SHARED/data/ycb"
 if [ -f "$YCB_DIR/manifest.json" ]; then
   step "grit eval: the committed example teacher (70 CPU minutes of PPO) on the YCB foam brick, 4 videos"
   grit assets --from "$YCB_DIR" --only 061_foam_brick --name brick --set drop_test=false
-  grit eval "$ROOT/docs/examples/teacher_cpu_ycb6_2types" --objects brick --taxonomy power_sphere \
-    --set protocol.trials=1 --device cpu --video 4
+  EXAMPLE=(grit eval "$ROOT/docs/examples/teacher_cpu_ycb6_2types" --objects brick --taxonomy power_sphere
+    --set protocol.trials=1 --device cpu)
+  if ! "${EXAMPLE[@]}" --video 4; then
+    echo "(the videos need offscreen OpenGL, MUJOCO_GL=egl or osmesa: evaluating without them)" >&2
+    "${EXAMPLE[@]}"
+  fi
 else
   echo "(no YCB meshes at $YCB_DIR: the example teacher's evaluation is left out)" >&2
 fi

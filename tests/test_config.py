@@ -66,3 +66,42 @@ def test_bad_toml_and_missing_file(tmp_path):
         resolve(Cfg, f)
     with pytest.raises(GritError, match="does not exist"):
         resolve(Cfg, tmp_path / "nope.toml")
+
+
+def test_stored_teacher_configs_from_before_obs_kind_read_as_they_trained():
+    """Older runs stored w_mimic = 1 for every formulation; only naive-sum used it then."""
+    from grit_cli.rl.config import TeacherConfig, from_dict
+
+    for formulation, expect in (("rdg", None), ("graspxl", None), ("grit", None), ("naive-sum", 1.0)):
+        stored = to_dict(TeacherConfig())
+        del stored["task"]["obs"]["kind"]
+        stored["task"]["reward"].update(formulation=formulation, w_mimic=1.0)
+        r = from_dict(stored, "config.json").task.reward
+        assert r.w_mimic == expect, formulation
+        assert r.mimic_weight == (1.0 if formulation == "naive-sum" else 0.0)
+    new = to_dict(TeacherConfig())
+    new["task"]["reward"].update(formulation="rdg", w_mimic=0.5)  # a new run's choice is kept
+    assert from_dict(new, "config.json").task.reward.mimic_weight == 0.5
+
+
+def test_default_run_names_tell_the_baseline_variants_apart():
+    from grit_cli.rl.config import TeacherConfig
+    from grit_cli.rl.teacher import default_name
+    from grit_cli.task.config import ObservationConfig, RewardConfig, TaskConfig
+
+    opts = {"taxonomy": ("all",), "objects": "objects/ycb", "seed": 0}
+
+    def name(obs=None, **reward):
+        task = TaskConfig(obs=obs or ObservationConfig(), reward=RewardConfig(**reward))
+        return default_name(opts, TeacherConfig(task=task))
+
+    names = {
+        name(formulation="grit"),
+        name(ObservationConfig(bps=False), formulation="grit"),
+        name(formulation="rdg"),
+        name(ObservationConfig(kind="rdg"), formulation="rdg"),
+        name(formulation="rdg", w_mimic=1.0),
+        name(formulation="rdg", w_mimic=0.5),
+    }
+    assert len(names) == 6
+    assert name(formulation="grit") == "teacher_ycb_all_grit_s0"

@@ -21,6 +21,7 @@ import torch
 from grit_cli.artifacts import MANIFEST_NAME, STUDENT, TEACHER, Manifest
 from grit_cli.config import _apply, to_dict
 from grit_cli.errors import GritError
+from grit_cli.rl.config import upgrade_config
 from grit_cli.task.config import TaskConfig
 from grit_cli.task.geometry import quat_apply_inverse
 
@@ -111,7 +112,7 @@ def task_config_of(cfg: Any, where: str) -> TaskConfig:
         return cfg
     if isinstance(cfg, Mapping):
         if isinstance(cfg.get("task"), Mapping):
-            return _apply(TaskConfig(), cfg["task"], where)
+            return _apply(TaskConfig(), upgrade_config(dict(cfg))["task"], where)
         if isinstance(cfg.get("config"), Mapping):
             return task_config_of(cfg["config"], where)
     else:

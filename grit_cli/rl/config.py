@@ -169,7 +169,19 @@ def to_rsl_rl(cfg: TeacherConfig, run_name: str = "") -> dict[str, Any]:
 
 def from_dict(data: dict[str, Any], where: str) -> TeacherConfig:
     """A TeacherConfig from its to_dict() form (as stored in a run's config.json)."""
-    return _apply(TeacherConfig(), data, where)
+    return _apply(TeacherConfig(), upgrade_config(data), where)
+
+
+def upgrade_config(data: dict[str, Any]) -> dict[str, Any]:
+    """Read configs stored before task.obs.kind existed as they trained: they hold w_mimic = 1 for
+    every formulation, which only naive-sum used (rdg and graspxl now add w_mimic * alpha_mimic)."""
+    task = data.get("task")
+    if not isinstance(task, dict) or "kind" in (task.get("obs") or {}):
+        return data
+    reward = task.get("reward") or {}
+    if reward.get("formulation", "grit") == "naive-sum" or "w_mimic" not in reward:
+        return data
+    return {**data, "task": {**task, "reward": {**reward, "w_mimic": None}}}
 
 
 def changed_keys(a: TeacherConfig, b: TeacherConfig, sections: tuple[str, ...] = FIXED_SECTIONS) -> list[str]:

@@ -176,9 +176,6 @@ class TeacherRunner(OnPolicyRunner):
     def resume_from(self, path: Path, metrics: MetricsTable) -> dict:
         """Load actor, critic (with normalizers) and optimizer; continue after the checkpoint's iteration."""
         data = load_checkpoint(path, map_location=self.device)
-        if "optimizer_state_dict" not in data:
-            raise GritError(f"{path} holds the policy only (no optimizer state): evaluate or distill it, and "
-                            "train a new run instead of resuming this one")  # fmt: skip
         try:
             self.alg.load(data, None, strict=True)
         except (RuntimeError, KeyError, ValueError) as e:

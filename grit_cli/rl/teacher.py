@@ -26,6 +26,7 @@ from grit_cli.artifacts import TEACHER, hash_artifact, sha256_json, up_to_date
 from grit_cli.config import resolve, to_dict
 from grit_cli.errors import GritError
 from grit_cli.rl import distributed
+from grit_cli.rl.checkpoint import load_checkpoint
 from grit_cli.rl.config import TeacherConfig, TrainTeacherOptions, changed_keys, from_dict, to_rsl_rl
 from grit_cli.rl.metrics import MetricsTable
 from grit_cli.rl.progress import ProgressLine
@@ -69,7 +70,8 @@ def load_inputs(opts: dict[str, Any]) -> Inputs:
 
 
 def default_name(opts: dict[str, Any], cfg: TeacherConfig) -> str:
-    """teacher_<objects>_<taxonomies>_<reward>[_nobps]_s<seed>: the same command names the same run."""
+    """teacher_<objects>_<taxonomies>_<reward>[_nobps|_obs-<kind>][_wmimic<w>]_s<seed>: the same command
+    names the same run."""
     tax = tuple(opts["taxonomy"])
     if tax == ("all",):
         tag = "all"
@@ -77,8 +79,11 @@ def default_name(opts: dict[str, Any], cfg: TeacherConfig) -> str:
         tag = "+".join(str(t).replace("/", "_") for t in tax)
     else:
         tag = f"{len(tax)}types-{sha256_json(list(tax))[:6]}"
-    bps = "" if cfg.task.obs.bps else "_nobps"
-    return f"teacher_{Path(opts['objects']).name}_{tag}_{cfg.task.reward.formulation}{bps}_s{opts['seed']}"
+    obs, r = cfg.task.obs, cfg.task.reward
+    extra = f"_obs-{obs.kind}" if obs.kind != "grit" else ("" if obs.bps else "_nobps")
+    if r.formulation != "grit" and r.w_mimic is not None:
+        extra += f"_wmimic{r.w_mimic:g}"
+    return f"teacher_{Path(opts['objects']).name}_{tag}_{r.formulation}{extra}_s{opts['seed']}"
 
 
 def _options(opts: TrainTeacherOptions, stored: dict[str, Any] | None) -> dict[str, Any]:
@@ -169,7 +174,14 @@ def plan_run(opts: TrainTeacherOptions) -> Plan:
     dist = distributed.from_env()
     device = distributed.resolve_device(opts.device, dist)
     backend = opts.backend if opts.backend != "auto" else ("warp" if device.startswith("cuda") else "cpu")
-    stored = open_run(opts.resume).read_config() if opts.resume is not None else None
+    stored = None
+    if opts.resume is not None:
+        run = open_run(opts.resume)
+        ckpt = run.latest_checkpoint()
+        if ckpt is not None and "optimizer_state_dict" not in load_checkpoint(ckpt):
+            raise GritError(f"{ckpt} holds the policy only (no optimizer state): evaluate or distill it, "
+                            "and train a new run instead of resuming this one")  # fmt: skip
+        stored = run.read_config()
     options = _options(opts, stored["options"] if stored else None)
     cfg = _config(opts, stored["config"] if stored else None, "config.json of the resumed run")
     num_envs = options["num_envs"] or (4096 if device.startswith("cuda") else 16)

@@ -67,7 +67,8 @@ class ResetConfig:
     yaw: bool = True
     """Random object yaw about the table normal."""
     preshape: float = 0.0
-    """Start the fingers at q_open + preshape * (q_ref - q_open): 0 the open hand, 1 the template."""
+    """Start the fingers at q_open + preshape * (q_ref - q_open), within the joint limits: 0 the open
+    hand, 1 the template."""
 
 
 @dataclasses.dataclass(frozen=True)

@@ -157,7 +157,8 @@ class GraspEnv:
             [o.grid.distance for o in self.objects], [o.grid.closest for o in self.objects], dev,
         )  # fmt: skip
         oc = self.cfg.obs
-        self.basis = basis_points(oc.bps_points, oc.bps_radius).to(dev) if oc.bps else None
+        use_bps = oc.bps and oc.kind == "grit"  # the baselines' observations have no BPS
+        self.basis = basis_points(oc.bps_points, oc.bps_radius).to(dev) if use_bps else None
         # the open hand every episode starts from: q = 0 clipped into the limits, as joint positions
         d = mujoco.MjData(m)
         self.q_open = self.q_limits.clamp(min=0.0)[:, 0].clamp(max=self.q_limits[:, 1])
@@ -165,7 +166,8 @@ class GraspEnv:
         self.qpos_open = t(d.qpos.copy())
         # or pre-shaped toward each template (reset.preshape): start joints and qpos per taxonomy
         k = self.cfg.reset.preshape
-        self.q_start = self.q_open + k * (self.templates.q_ref.to(dev) - self.q_open)
+        q_start = self.q_open + k * (self.templates.q_ref.to(dev) - self.q_open)
+        self.q_start = q_start.clamp(self.q_limits[:, 0], self.q_limits[:, 1])
         starts = []
         for q in self.q_start.cpu().numpy():
             hand.set_q(m, d, q)
