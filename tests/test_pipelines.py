@@ -5,7 +5,9 @@ from __future__ import annotations
 import csv
 import json
 import os
+import signal
 import subprocess
+import time
 from pathlib import Path
 
 import pytest
@@ -17,13 +19,33 @@ ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "pipelines" / "paper.sh"
 
 
-def _paper(out: Path, *args: str) -> subprocess.CompletedProcess:
+def _env() -> dict[str, str]:
     env = {**os.environ, "GRIT_VENV": os.environ.get("VIRTUAL_ENV") or str(ROOT / ".venv")}
     env.pop("GRIT_HOME", None)
+    return env
+
+
+def _paper(out: Path, *args: str) -> subprocess.CompletedProcess:
     return subprocess.run(
         ["bash", str(SCRIPT), "--scale", "tiny", "--out", str(out), *args],
-        capture_output=True, text=True, env=env, timeout=1500,
+        capture_output=True, text=True, env=_env(), timeout=1500,
     )  # fmt: skip
+
+
+def _ctrl_c_once_exists(out: Path, path: Path, delay: float) -> tuple[int, str]:
+    """Run the tiny pipeline and press Ctrl-C (SIGINT to its process group) `delay` s after `path` appears."""
+    p = subprocess.Popen(
+        ["bash", str(SCRIPT), "--scale", "tiny", "--out", str(out)],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=_env(), start_new_session=True,
+    )  # fmt: skip
+    deadline = time.monotonic() + 900
+    while not path.exists() and p.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.02)
+    time.sleep(delay)
+    if p.poll() is None:
+        os.killpg(p.pid, signal.SIGINT)
+    _, err = p.communicate(timeout=600)
+    return p.returncode, err
 
 
 def _steps(out: Path) -> list[dict[str, str]]:
@@ -41,8 +63,17 @@ def test_bad_arguments_exit_2(tmp_path):
 @pytest.mark.slow
 def test_paper_tiny_end_to_end_and_resume(tmp_path, ycb_dir, menagerie_root):
     out = tmp_path / "paper"
+    # Ctrl-C while the RDG teacher trains: the pipeline stops there, GRIT's teacher is finished
+    rc, err = _ctrl_c_once_exists(out, out / "runs" / "rdg" / "tb", delay=0.0)  # tb/: its training began
+    assert rc != 0 and "teacher-rdg" in err, err[-3000:]
+    assert '"status": "finished"' in (out / "runs" / "grit" / "manifest.json").read_text()
+    assert not (out / "report.md").exists()
+    # rerun: what finished is skipped, the stopped teacher continues (or restarts if it had no checkpoint)
     r = _paper(out)
     assert r.returncode == 0, r.stderr[-3000:]
+    logs = {p.stem.split("_", 1)[1]: json.loads(p.read_text()) for p in (out / "logs").glob("[0-9]*_*.json")}
+    assert logs["teacher-grit"].get("skipped") is True and logs["assets-train"]["built"] == 0
+    assert logs["teacher-rdg"].get("skipped") is not True and logs["teacher-rdg"]["iterations"] == 4
     report = (out / "report.md").read_text()
     for heading in ("## Fig. 4", "## Table I", "## Fig. 5", "## Table II", "## Commands", "## Versions"):
         assert heading in report
