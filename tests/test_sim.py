@@ -44,30 +44,40 @@ def _grasping_data(hand, scene, obj: int):
     return m, d
 
 
-def test_contact_sensors_match_mj_contactForce(hand, scene):
-    m, d = _grasping_data(hand, scene, 0)
-    obj = m.body(OBJECT_BODY).id
-    idx = scene.index
-    expect_n = np.zeros(hand.L)
-    expect_f = np.zeros((hand.L, 3))
+def _link_contacts(m, d, hand, is_partner) -> tuple[np.ndarray, np.ndarray]:
+    """(L,) contact counts and (L, 3) net force each link exerts on the geoms `is_partner` accepts, from
+    mj_contactForce."""
     body_link = {m.body(b).id: l for l, bodies in enumerate(hand.link_bodies) for b in bodies}
+    n, f = np.zeros(hand.L), np.zeros((hand.L, 3))
     for i in range(d.ncon):
         c = d.contact[i]
-        b1, b2 = m.geom_bodyid[c.geom1], m.geom_bodyid[c.geom2]
-        if obj not in (b1, b2) or (b1 if b2 == obj else b2) not in body_link:
+        p1, p2 = is_partner(c.geom1), is_partner(c.geom2)
+        link = body_link.get(m.geom_bodyid[c.geom1 if p2 else c.geom2]) if p1 != p2 else None
+        if link is None:
             continue
-        link = body_link[b1 if b2 == obj else b2]
         f6 = np.zeros(6)
         mujoco.mj_contactForce(m, d, i, f6)
         f_world = c.frame.reshape(3, 3).T @ f6[:3]  # force on geom2, from geom1
-        expect_n[link] += 1
-        expect_f[link] += f_world if b2 == obj else -f_world  # the force the link exerts on the object
+        n[link] += 1
+        f[link] += f_world if p2 else -f_world
+    return n, f
+
+
+def _sensor_totals(d, hand, adr, links) -> tuple[np.ndarray, np.ndarray]:
+    """(L,) contact counts and (L, 3) net forces summed over each link's contact sensors."""
+    n, f = np.zeros(hand.L), np.zeros((hand.L, 3))
+    for a, l in zip(adr, links, strict=True):
+        n[l] += d.sensordata[a]
+        f[l] += d.sensordata[a + 1 : a + 4]
+    return n, f
+
+
+def test_contact_sensors_match_mj_contactForce(hand, scene):
+    m, d = _grasping_data(hand, scene, 0)
+    obj = m.body(OBJECT_BODY).id
+    expect_n, expect_f = _link_contacts(m, d, hand, lambda g: m.geom_bodyid[g] == obj)
     assert (expect_n > 0).sum() >= 3, "the setup should press several links into the object"
-    got_n = np.zeros(hand.L)
-    got_f = np.zeros((hand.L, 3))
-    for a, l in zip(idx.obj_sensor_adr, idx.obj_sensor_link, strict=True):
-        got_n[l] += d.sensordata[a]
-        got_f[l] += d.sensordata[a + 1 : a + 4]
+    got_n, got_f = _sensor_totals(d, hand, scene.index.obj_sensor_adr, scene.index.obj_sensor_link)
     np.testing.assert_array_equal(got_n, expect_n)
     np.testing.assert_allclose(got_f, expect_f, rtol=1e-6, atol=1e-6)
 
@@ -78,38 +88,16 @@ def test_table_contact_sensors_match_mj_contactForce(hand, scene):
     d = mujoco.MjData(m)
     adr = m.jnt_qposadr[m.joint(OBJECT_JOINT).id]
     table = m.geom(TABLE_GEOM).id
-    body_link = {m.body(b).id: l for l, bodies in enumerate(hand.link_bodies) for b in bodies}
     down = [0.0, 1.0, 0.0, 0.0]  # the wrist turned over: the fingers reach down to the table
     for z in np.linspace(0.3, 0.0, 61):  # lower until several links press into the table
         hand.set_wrist_pose(m, d, [0.0, 0.0, z], down)
         d.qpos[adr : adr + 3] = [0.4, 0.4, 0.1]  # the object out of the way
         mujoco.mj_forward(m, d)
-        touching = {body_link.get(m.geom_bodyid[g]) for c in d.contact[: d.ncon] for g in (c.geom1, c.geom2)
-                    if table in (c.geom1, c.geom2) and g != table}  # fmt: skip
-        if len(touching - {None}) >= 3:
+        expect_n, expect_f = _link_contacts(m, d, hand, lambda g: g == table)
+        if (expect_n > 0).sum() >= 3:
             break
-    expect_n = np.zeros(hand.L)
-    expect_f = np.zeros((hand.L, 3))
-    for i in range(d.ncon):
-        c = d.contact[i]
-        if table not in (c.geom1, c.geom2):
-            continue
-        other = c.geom2 if c.geom1 == table else c.geom1
-        link = body_link.get(m.geom_bodyid[other])
-        if link is None:
-            continue
-        f6 = np.zeros(6)
-        mujoco.mj_contactForce(m, d, i, f6)
-        f_world = c.frame.reshape(3, 3).T @ f6[:3]  # force on geom2, from geom1
-        expect_n[link] += 1
-        expect_f[link] += f_world if c.geom2 == table else -f_world  # the force the link exerts on the table
     assert (expect_n > 0).sum() >= 3, "the setup should press several links into the table"
-    idx = scene.index
-    got_n = np.zeros(hand.L)
-    got_f = np.zeros((hand.L, 3))
-    for a, l in zip(idx.table_sensor_adr, idx.table_sensor_link, strict=True):
-        got_n[l] += d.sensordata[a]
-        got_f[l] += d.sensordata[a + 1 : a + 4]
+    got_n, got_f = _sensor_totals(d, hand, scene.index.table_sensor_adr, scene.index.table_sensor_link)
     np.testing.assert_array_equal(got_n, expect_n)
     assert np.abs(expect_f).max() > 1e-3  # the contacts carry force
     np.testing.assert_allclose(got_f, expect_f, rtol=1e-6, atol=1e-6)

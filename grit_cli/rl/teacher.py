@@ -118,8 +118,7 @@ def _config(opts: TrainTeacherOptions, stored: dict[str, Any] | None, where: str
     if cfg.ppo.num_steps_per_env < 1 or cfg.ppo.num_mini_batches < 1:
         raise GritError("ppo.num_steps_per_env and ppo.num_mini_batches must be at least 1")
     r = cfg.task.reward
-    # a resumed run may keep what it stored: runs before this check stored w_mimic = 1 for any formulation
-    if r.formulation == "grit" and r.w_mimic not in (None, base.task.reward.w_mimic):
+    if r.formulation == "grit" and r.w_mimic is not None:  # stored configs from before read None
         raise GritError("w_mimic weights alpha_mimic in an additive reward (--reward naive-sum, rdg or "
                         "graspxl); grit gates its object term with alpha_mimic (no weight)")  # fmt: skip
     return cfg

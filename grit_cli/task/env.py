@@ -159,16 +159,13 @@ class GraspEnv:
         oc = self.cfg.obs
         use_bps = oc.bps and oc.kind == "grit"  # the baselines' observations have no BPS
         self.basis = basis_points(oc.bps_points, oc.bps_radius).to(dev) if use_bps else None
-        # the open hand every episode starts from: q = 0 clipped into the limits, as joint positions
-        d = mujoco.MjData(m)
+        # episodes start from the open hand (q = 0 clipped into the limits) or pre-shaped toward each
+        # template (reset.preshape): start joints and their qpos per taxonomy
         self.q_open = self.q_limits.clamp(min=0.0)[:, 0].clamp(max=self.q_limits[:, 1])
-        hand.set_q(m, d, self.q_open.cpu().numpy())
-        self.qpos_open = t(d.qpos.copy())
-        # or pre-shaped toward each template (reset.preshape): start joints and qpos per taxonomy
         k = self.cfg.reset.preshape
         q_start = self.q_open + k * (self.templates.q_ref.to(dev) - self.q_open)
         self.q_start = q_start.clamp(self.q_limits[:, 0], self.q_limits[:, 1])
-        starts = []
+        d, starts = mujoco.MjData(m), []
         for q in self.q_start.cpu().numpy():
             hand.set_q(m, d, q)
             starts.append(d.qpos.copy())

@@ -48,6 +48,11 @@ def grasp_command(s: GraspState, cmd: GraspCommand) -> torch.Tensor:
     return torch.cat((cmd.q_ref - s.q, cmd.b, wrist_command(s, cmd)), dim=-1)
 
 
+def d_hand(s: GraspState, ft: Features) -> torch.Tensor:
+    """Each link's vector to its nearest object surface point, in the wrist frame, flattened."""
+    return s.to_wrist(ft.d_hand).reshape(s.q.shape[0], -1)
+
+
 def teacher_blocks(
     s: GraspState,
     ft: Features,
@@ -57,18 +62,16 @@ def teacher_blocks(
     cfg: ObservationConfig,
 ) -> dict[str, torch.Tensor]:
     """The teacher observation of `cfg.kind` as name -> (W, n) blocks, in the order they are concatenated."""
-    W = s.q.shape[0]
-    d_hand = s.to_wrist(ft.d_hand).reshape(W, -1)
     if cfg.kind == "rdg":  # a_{t-1}, q, q_target - q, contacts and impulses, link heights, hand centre,
         # wrist orientation error, per-link vectors to the nearest object point: no grasp type
         return {"prev_action": prev_action, "joints": joint_state(s, q_target_prev),
                 "contacts": contact_state(s, cfg), "d_table": ft.d_table, "x_rel": s.to_wrist(ft.x_rel),
-                "wrist_command": wrist_command(s, cmd), "d_hand": d_hand}  # fmt: skip
+                "wrist_command": wrist_command(s, cmd), "d_hand": d_hand(s, ft)}  # fmt: skip
     if cfg.kind == "graspxl":  # hand-centre and wrist errors, q, PD error (for torques), velocities,
         # contacts and impulses, per-link vectors to the graspable surface (all of it here): no grasp type
         return {"x_rel": s.to_wrist(ft.x_rel), "wrist_command": wrist_command(s, cmd),
                 "joints": joint_state(s, q_target_prev), "velocities": velocities(s),
-                "contacts": contact_state(s, cfg), "d_hand": d_hand}  # fmt: skip
+                "contacts": contact_state(s, cfg), "d_hand": d_hand(s, ft)}  # fmt: skip
     blocks: dict[str, torch.Tensor] = {}
     if cfg.hand_state:
         blocks["hand_state"] = hand_state(s, q_target_prev, cfg)
@@ -77,7 +80,7 @@ def teacher_blocks(
     if cfg.x_rel:
         blocks["x_rel"] = s.to_wrist(ft.x_rel)
     if cfg.d_hand:
-        blocks["d_hand"] = d_hand
+        blocks["d_hand"] = d_hand(s, ft)
     if cfg.d_table:
         blocks["d_table"] = ft.d_table
     if cfg.bps and ft.bps is not None:
