@@ -297,3 +297,68 @@ def test_after_the_grasp_phase_the_wrist_rises_whatever_the_policy_does(hand, ob
         env.step(a)
     rise = env.state.wrist_pos[:, 2] - z0
     torch.testing.assert_close(rise, torch.full_like(rise, env.cfg.episode.lift_height), atol=0.02, rtol=0)
+
+
+def test_pregrasp_start_is_inside_the_mimic_margins_and_only_for_a_told_policy(hand, objects):
+    """The pregrasp start: digits the template leaves out at q_ref, engaged joints opened toward the
+    open hand by at most pregrasp_open, so alpha_mimic is 1 at the start; rdg starts from the open hand."""
+    from grit_cli.task import rewards as R
+    from grit_cli.task.config import ResetConfig
+
+    cfg = TaskConfig(reset=ResetConfig(start="pregrasp"))
+    env = make_env(hand, objects, ["power_sphere", "tripod"], num_envs=2, cfg=cfg)
+    force(env, tax=[0, 1], azimuth=[0.3, 0.3], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
+    err = (env.state.q - env.cmd.q_ref).abs()
+    active = env.cmd.joint_active
+    assert (err[~active] < 1e-3).all()  # resting digits at the template
+    assert (err[active] <= cfg.reset.pregrasp_open + 1e-3).all() and (err[active] > 0.3).any()
+    assert (R.alpha_mimic(env.state, env.cmd, cfg.reward) > 0.999).all()
+    # the open hand's alpha_mimic for the tripod (resting fingers to curl) is far below
+    open_env = make_env(hand, objects, ["power_sphere", "tripod"], num_envs=2)
+    force(open_env, tax=[0, 1], azimuth=[0.3, 0.3], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
+    assert R.alpha_mimic(open_env.state, open_env.cmd, cfg.reward)[1] < 0.5
+    rdg = make_env(hand, objects, ["power_sphere", "tripod"], num_envs=2,
+                   cfg=TaskConfig(reset=ResetConfig(start="pregrasp"), obs=ObservationConfig(kind="rdg")))  # fmt: skip
+    force(rdg, tax=[0, 1], azimuth=[0.3, 0.3], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
+    torch.testing.assert_close(rdg.state.q, rdg.q_open.expand(2, -1), atol=1e-4, rtol=0)
+
+
+def test_early_stop_ends_an_untouched_episode_when_the_grasp_phase_ends(hand, objects):
+    from grit_cli.task.config import EpisodeConfig
+
+    cfg = TaskConfig(episode=EpisodeConfig(early_stop=True))
+    env = make_env(hand, objects[:1], ["power_sphere"], num_envs=2, cfg=cfg)
+    force(env, tax=[0, 0], azimuth=[0.0, math.pi], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
+    for t in range(env.grasp_steps):  # zero actions: the hand never reaches the object
+        _, _, done, extras = env.step(torch.zeros(2, env.num_actions))
+        if t < env.grasp_steps - 1:
+            assert not done.any()
+    assert done.all() and not extras["time_outs"].any()  # terminated, not timed out: no bootstrap
+    assert env.last_episode["length"].tolist() == [env.grasp_steps] * 2
+    # without early_stop the same episodes run on
+    plain = make_env(hand, objects[:1], ["power_sphere"], num_envs=2)
+    force(plain, tax=[0, 0], azimuth=[0.0, math.pi], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
+    for _ in range(env.grasp_steps + 1):
+        _, _, done, _ = plain.step(torch.zeros(2, plain.num_actions))
+        assert not done.any()
+
+
+def test_phase_block_and_per_type_episode_sums(hand, objects):
+    """obs.phase appends the grasp and lift fractions; episodes that end are summed by grasp type."""
+    from grit_cli.task.config import EpisodeConfig
+    from grit_cli.task.env import TYPE_KEYS
+
+    cfg = TaskConfig(obs=ObservationConfig(phase=True), episode=EpisodeConfig(early_stop=True))
+    env = make_env(hand, objects[:1], ["power_sphere", "tripod"], num_envs=3, cfg=cfg)
+    base = make_env(hand, objects[:1], ["power_sphere", "tripod"], num_envs=3)
+    assert env.get_observations()["policy"].shape[1] == base.get_observations()["policy"].shape[1] + 2
+    force(env, tax=[0, 1, 1], azimuth=[0.0, 1.0, 2.0], elevation=[0.5, 0.5, 0.5], yaw=[0.0, 0.0, 0.0])
+    for t in range(env.grasp_steps):
+        obs, _, done, extras = env.step(torch.zeros(3, env.num_actions))
+        if t == 9:  # 10 steps done, the next observation is at step 10 of the grasp phase
+            torch.testing.assert_close(obs["policy"][:, -2:], torch.tensor([[10 / env.grasp_steps, 0.0]] * 3))
+    per_type = extras["episode"]["per_type"]  # the three untouched episodes ended in this step
+    assert per_type.shape == (1 + len(TYPE_KEYS), 2)
+    assert per_type[0].tolist() == [1.0, 2.0]
+    am = TYPE_KEYS.index("alpha_mimic") + 1
+    assert 0 < per_type[am, 1] <= 2.0 and per_type[1].sum() == 0  # mean alpha_mimic of each, no success

@@ -61,6 +61,7 @@ def make_cmd(**kw) -> GraspCommand:
         b=torch.tensor([[1.0, 1, 0]] * W),
         p_ref=z(W, L, 3),
         n_ref=torch.tensor([[[0.0, 0, 1]] * L] * W),
+        c_ref=z(W, 3),
         joint_active=torch.tensor([[True, True, False, False]] * W),
         wrist_quat=torch.tensor([[1.0, 0, 0, 0]] * W),
         d_trgt=torch.tensor([[0.0, 0, -1]] * W),
@@ -93,10 +94,24 @@ def test_r_h():
     ft = make_features(
         x_rel=torch.tensor([[0.1, 0, 0], [0, 0, 0]]), d_link=torch.tensor([[0.05, 0.0, 0.0]] * W)
     )
-    r = R.r_h(ft, make_cmd(), CFG)
+    r = R.r_h(make_state(), ft, make_cmd(), CFG)
     # exp(-10 * 0.1) + (exp(-20 * 0.05) + exp(0)) / 2 engaged links (the third is not engaged)
     assert r[0] == pytest.approx(math.exp(-1.0) + (math.exp(-1.0) + 1.0) / 2)
     assert r[1] == pytest.approx(1.0 + (math.exp(-1.0) + 1.0) / 2)
+
+
+def test_r_h_from_the_grasp_centre_measures_where_the_template_holds_the_object():
+    # palm at the origin, object centre 0.1 m along world x; the wrist turned 90 degrees about z, so the
+    # template's grasp centre (0.06, 0, 0) in the hand frame lies at (0, 0.06, 0) in the world
+    s = make_state(wrist_quat=torch.tensor([[math.sqrt(0.5), 0, 0, math.sqrt(0.5)]] * W))
+    ft = make_features(x_rel=torch.tensor([[0.1, 0, 0]] * W), d_link=torch.zeros(W, L))
+    cmd = make_cmd(c_ref=torch.tensor([[0.06, 0.0, 0.0]] * W))
+    grasp = RewardConfig(hand_centre="grasp")
+    offset = R.hand_offset(s, ft, cmd, grasp)
+    torch.testing.assert_close(offset, torch.tensor([[0.1, -0.06, 0.0]] * W), atol=1e-6, rtol=0)
+    r = R.r_h(s, ft, cmd, grasp)
+    assert r[0] == pytest.approx(math.exp(-10 * math.hypot(0.1, 0.06)) + 1.0)
+    assert R.r_h(s, ft, cmd, CFG)[0] == pytest.approx(math.exp(-1.0) + 1.0)  # the palm: as observed
 
 
 def test_alpha_dir_vel_act():
@@ -118,6 +133,8 @@ def test_r_o_counts_only_engaged_links_and_aligns_normals():
     r = R.r_o(make_state(c=c, n=n, f=f), make_cmd(), CFG)
     # link 0: 0.5*1 + 1 + 0.5*min(10/5, 1); link 1: 0.5*(-1) + 1 + 0.5*0.5; link 2 not engaged
     assert r[0] == pytest.approx((0.5 + 1 + 0.5) + (-0.5 + 1 + 0.25))
+    mean = R.r_o(make_state(c=c, n=n, f=f), make_cmd(), RewardConfig(r_o_norm="mean"))
+    assert mean[0] == pytest.approx(((0.5 + 1 + 0.5) + (-0.5 + 1 + 0.25)) / 2)  # over the 2 engaged links
     assert r[1] == pytest.approx(0.0 + 1 + 0.5)
 
 

@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from grit_cli import console
-from grit_cli.cli.common import Debug, Json, Quiet, setup
+from grit_cli.cli.common import Debug, Json, Quiet, Set, setup
 from grit_cli.errors import GritError
 
 
@@ -52,3 +52,54 @@ def register(app: typer.Typer) -> None:
         if out:
             write_json_atomic(out, rows)
         console.result({"rows": rows}, table(rows))
+
+    @bench.command("grip")
+    def grip(
+        objects: Annotated[str, typer.Option(help="Object set: a name under objects/ or a folder.")] = "ycb6",
+        only: Annotated[
+            list[str] | None, typer.Option("--only", help="Use only these objects of the set (repeat).")
+        ] = None,
+        taxonomy: Annotated[str, typer.Option(help="Grasp types: all, or comma-separated slugs.")] = "all",
+        masses: Annotated[str, typer.Option(help="Comma-separated object masses (kg).")] = (
+            "0.05,0.1,0.2,0.3,0.5,0.75,1.13,1.5"
+        ),
+        orientation: Annotated[str, typer.Option(help="Wrist orientations: down, side or down,side.")] = (
+            "down,side"
+        ),
+        set_: Set = None,
+        out: Annotated[Path | None, typer.Option(help="Also write every trial and the summary as JSON here.")] = None,
+        quiet: Quiet = False,
+        json_output: Json = False,
+        debug: Debug = False,
+    ) -> None:
+        """Grip feasibility, no learning: each template closed by a scripted controller under the task's
+        action law, lifted and held 3 s in the air; the heaviest object mass it holds.
+
+        --set takes task keys (e.g. physics.finger_kp_scale=4, action.joint_scale=0.3), as in
+        train-teacher's task.* section. Figures go in BENCHMARKS.md.
+        """
+        from grit_cli.artifacts import write_json_atomic
+        from grit_cli.bench.grip import ORIENTATIONS, GripBenchOptions, run_grip_bench, summarize, table
+        from grit_cli.config import resolve
+        from grit_cli.task.config import TaskConfig
+
+        setup(quiet, json_output, debug)
+        try:
+            mass = tuple(float(x) for x in masses.split(",") if x.strip())
+        except ValueError:
+            raise GritError(f"--masses must be comma-separated numbers, not '{masses}'") from None
+        if not mass or not all(0 < m < 1e3 for m in mass):
+            raise GritError("--masses needs positive masses in kg")
+        oris = tuple(o.strip() for o in orientation.split(",") if o.strip())
+        bad = [o for o in oris if o not in ORIENTATIONS]
+        if not oris or bad:
+            raise GritError(f"unknown --orientation '{orientation}': use down, side or down,side")
+        tax = "all" if taxonomy == "all" else tuple(t.strip() for t in taxonomy.split(",") if t.strip())
+        task = resolve(TaskConfig, overrides=set_ or ())
+        rows = run_grip_bench(GripBenchOptions(objects=objects, only=tuple(only or ()), taxonomy=tax, masses=mass,
+                                               orientations=oris, task=task))  # fmt: skip
+        summary = summarize(rows)
+        if out:
+            write_json_atomic(out, {"summary": summary, "trials": rows})
+        console.result({"summary": summary}, table(summary))
+

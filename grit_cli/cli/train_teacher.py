@@ -44,7 +44,16 @@ def format_summary(s: dict) -> str:
         f"inside env.step ({s['num_envs']} worlds, {s['world_size']} process(es), {s['device']}, "
         f"{s['backend']})",
         f"checkpoint: {s['checkpoint']}",
+        *_type_tables(s),
     ])  # fmt: skip
+
+
+def _type_tables(s: dict) -> list[str]:
+    from grit_cli.rl.metrics import type_table
+
+    if not s.get("per_type"):
+        return []
+    return ["last 50 iterations:", type_table(s["per_group"], "finger group"), type_table(s["per_type"])]
 
 
 def register(app: typer.Typer) -> None:

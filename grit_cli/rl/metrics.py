@@ -16,6 +16,7 @@ import numpy as np
 import torch
 
 from grit_cli.artifacts import TEACHER, atomic_path, h5_stamp, open_h5
+from grit_cli.task.env import TYPE_KEYS
 
 # extras["episode"] keys of GraspEnv, and our own per-world returns and lengths
 EPISODE_SUMS = (
@@ -30,18 +31,27 @@ def _ratio(num: float, den: float) -> float:
 
 
 class EpisodeStats:
-    """Sums over one iteration's steps, kept on the device."""
+    """Sums over one iteration's steps, kept on the device.
 
-    def __init__(self, num_envs: int, device: torch.device | str):
+    With `types` (the grasp types' slugs) and `groups` (group name -> (K,) bool mask), the environment's
+    per-type sums (extras["episode"]["per_type"]: count, then TYPE_KEYS, by type) become per-type and
+    per-group rates: `type/<slug>/<key>`, `group/<name>/<key>`.
+    """
+
+    def __init__(self, num_envs: int, device: torch.device | str, types: tuple[str, ...] = (),
+                 groups: dict[str, torch.Tensor] | None = None):  # fmt: skip
         self.device = torch.device(device)
         self.ret = torch.zeros(num_envs, device=self.device)
         self.length = torch.zeros(num_envs, device=self.device)
         self.reward_keys: list[str] = []
+        self.types = tuple(types)
+        self.groups = {k: v.to(self.device).float() for k, v in (groups or {}).items()}
         self.clear()
 
     def clear(self) -> None:
         self.ep = torch.zeros(len(EPISODE_SUMS) + 2, device=self.device)  # + returns, lengths
         self.rew = torch.zeros(len(self.reward_keys), device=self.device)
+        self.per_type = torch.zeros(1 + len(TYPE_KEYS), len(self.types), device=self.device)
         self.steps = 0
 
     def step(self, rewards: torch.Tensor, dones: torch.Tensor, extras: dict) -> None:
@@ -55,6 +65,8 @@ class EpisodeStats:
                 for k in EPISODE_SUMS]  # fmt: skip
         sums += [(self.ret * d).sum(), (self.length * d).sum()]
         self.ep = self.ep + torch.stack(sums)
+        if self.types and "per_type" in ep:
+            self.per_type = self.per_type + ep["per_type"].to(self.device).float()
         self.ret = self.ret * (1.0 - d)
         self.length = self.length * (1.0 - d)
         log = extras.get("log", {})
@@ -71,10 +83,12 @@ class EpisodeStats:
 
     def summary(self, world_size: int = 1) -> dict[str, float]:
         """Rates of the iteration's finished episodes and mean reward terms; clears the sums."""
-        vec = torch.cat((self.ep, self.rew / max(self.steps, 1)))
+        vec = torch.cat((self.ep, self.rew / max(self.steps, 1), self.per_type.reshape(-1)))
         if world_size > 1:
             torch.distributed.all_reduce(vec)
         v = vec.cpu().numpy().astype(np.float64)
+        per_type = v[len(v) - self.per_type.numel() :].reshape(self.per_type.shape)
+        v = v[: len(v) - self.per_type.numel()]
         e = dict(zip((*EPISODE_SUMS, "return", "length"), v[: len(EPISODE_SUMS) + 2], strict=True))
         out = {
             "train/success_rate": _ratio(e["success"], e["count"]),
@@ -89,8 +103,63 @@ class EpisodeStats:
         }
         for k, x in zip(self.reward_keys, v[len(EPISODE_SUMS) + 2 :], strict=True):
             out[k] = x / world_size
+        out.update(type_rates(per_type, self.types, {k: g.cpu().numpy() for k, g in self.groups.items()}))
         self.clear()
         return out
+
+
+def type_rates(per_type: np.ndarray, types: tuple[str, ...], groups: dict[str, np.ndarray]) -> dict[str, float]:
+    """Per-type and per-group means from per-type sums (count, then TYPE_KEYS) of finished episodes."""
+    out: dict[str, float] = {}
+    if not types:
+        return out
+    count, sums = per_type[0], per_type[1:]
+    for name, mask in groups.items():
+        n = float((count * mask).sum())
+        out[f"group/{name}/episodes"] = n
+        for k, row in zip(TYPE_KEYS, sums, strict=True):
+            out[f"group/{name}/{_rate_name(k)}"] = _ratio(float((row * mask).sum()), n)
+    for i, slug in enumerate(types):
+        out[f"type/{slug}/episodes"] = float(count[i])
+        for k, row in zip(TYPE_KEYS, sums, strict=True):
+            out[f"type/{slug}/{_rate_name(k)}"] = _ratio(float(row[i]), float(count[i]))
+    return out
+
+
+def window_means(rows: list[dict[str, float]], prefix: str, window: int = 50) -> dict[str, dict[str, float]]:
+    """Episode-weighted means of the `<prefix>/<name>/<key>` columns over the last `window` rows:
+    name -> {key: mean, "episodes": n}. Single iterations see few episodes of each grasp type."""
+    out: dict[str, dict[str, float]] = {}
+    names = sorted({k.split("/")[1] for r in rows[-window:] for k in r if k.startswith(prefix + "/")})
+    for name in names:
+        acc: dict[str, float] = {}
+        n_total = 0.0
+        for r in rows[-window:]:
+            n = r.get(f"{prefix}/{name}/episodes", 0.0)
+            if not n or not math.isfinite(n):
+                continue
+            n_total += n
+            for k in TYPE_KEYS:
+                v = r.get(f"{prefix}/{name}/{_rate_name(k)}", math.nan)
+                if math.isfinite(v):
+                    acc[k] = acc.get(k, 0.0) + v * n
+        out[name] = {_rate_name(k): _ratio(acc.get(k, math.nan), n_total) for k in TYPE_KEYS}
+        out[name]["episodes"] = n_total
+    return out
+
+
+def _rate_name(key: str) -> str:
+    return "success_rate" if key == "success" else key
+
+
+def type_table(means: dict[str, dict[str, float]], title: str = "grasp type") -> str:
+    """A plain-text table of `window_means` (the end of a training run)."""
+    head = f"{title:28s} {'episodes':>8s} {'success':>8s} {'lift cm':>8s} {'alpha_mimic':>12s} {'r_o':>7s}"
+    lines = [head, "-" * len(head)]
+    for name, m in means.items():
+        lines.append(f"{name[:28]:28s} {m['episodes']:8.0f} {100 * m['success_rate']:7.1f}% "
+                     f"{100 * m['lift_height']:8.2f} {m['alpha_mimic']:12.3f} {m['r_o']:7.3f}")  # fmt: skip
+    return "\n".join(lines)
 
 
 class MetricsTable:

@@ -89,7 +89,11 @@ class GritLogger(Logger):
             gpu_global_rank=runner.gpu_global_rank, device=runner.device,
         )  # fmt: skip
         self.runner = runner
-        self.stats = EpisodeStats(runner.env.num_envs, runner.device)
+        tt = getattr(getattr(runner.env, "env", runner.env), "templates", None)
+        types, groups = (), {}
+        if tt is not None:
+            types, groups = tt.slugs, {"2-3": tt.two_three, "4-5": ~tt.two_three}
+        self.stats = EpisodeStats(runner.env.num_envs, runner.device, types, groups)
         self.purge_step: int | None = None
 
     def init_logging_writer(self) -> None:

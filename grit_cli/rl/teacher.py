@@ -28,7 +28,7 @@ from grit_cli.errors import GritError
 from grit_cli.rl import distributed
 from grit_cli.rl.checkpoint import load_checkpoint
 from grit_cli.rl.config import TeacherConfig, TrainTeacherOptions, changed_keys, from_dict, to_rsl_rl
-from grit_cli.rl.metrics import MetricsTable
+from grit_cli.rl.metrics import MetricsTable, window_means
 from grit_cli.rl.progress import ProgressLine
 from grit_cli.rl.run_dir import RunDir, open_run, resolve_run_path
 from grit_cli.rl.runner import StopTraining, TeacherRunner, TimedEnv, stop_on_signals
@@ -352,6 +352,9 @@ def _summary(run: RunDir, runner: TeacherRunner, start_it: int, plan: Plan) -> d
         "env_steps_per_s": sum(env_rates) / len(env_rates) if env_rates else None,
         "seconds": runner.session_time_s, "num_envs": plan.options["num_envs"],
         "world_size": plan.dist.world_size, "device": plan.device, "backend": plan.backend, "skipped": False,
+        # the last 50 iterations, episode-weighted: which grasp types learn
+        "per_group": window_means(runner.metrics.rows, "group"),
+        "per_type": window_means(runner.metrics.rows, "type"),
     }  # fmt: skip
 
 

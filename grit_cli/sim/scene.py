@@ -57,6 +57,10 @@ class PhysicsConfig:
     njmax: int = 600
     """Constraint rows per world for the warp backend: same run, mean 97, p99 251, max 316 (elliptic
     cones: condim 4 object contacts take 4 rows each, plus joint limits and the wrist weld)."""
+    finger_kp_scale: float = 1.0
+    """Multiplies the position gain kp of every finger actuator (the hand description's, Menagerie's for
+    the Shadow Hand: kp 0.4-1.5); force ranges stay the hand's. With joint targets q + joint_scale * a,
+    the most torque a finger can press with is kp * joint_scale, so this sets the grip."""
 
 
 @dataclasses.dataclass
@@ -179,9 +183,20 @@ def _show_object(spec: mujoco.MjSpec, obj, prefix: str, nhull: int) -> None:
         g.rgba = [0.85, 0.55, 0.2, 1.0 if on else 0.0]
 
 
+def _scale_finger_gains(spec: mujoco.MjSpec, hand: HandDescription, k: float) -> None:
+    """Position actuators: force = kp * (ctrl - length) is gainprm[0] * ctrl + biasprm[1] * length."""
+    if k == 1.0:
+        return
+    for name in hand.actuators:
+        a = spec.actuator(name)
+        a.gainprm[0] *= k
+        a.biasprm[1] *= k
+
+
 def _base_spec(hand: HandDescription, nhull: int, cfg: PhysicsConfig) -> mujoco.MjSpec:
     spec = hand.build_spec()
     _options(spec, cfg)
+    _scale_finger_gains(spec, hand, cfg.finger_kp_scale)
     _add_table_and_object(spec, nhull, cfg)
     _add_sensors(spec, hand)
     return spec

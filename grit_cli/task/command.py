@@ -27,6 +27,11 @@ class TemplateTable:
     joint_active: torch.Tensor  # (K, D) bool: the joint moves an engaged digit
     two_three: torch.Tensor  # (K,) bool: the 2-3 finger group
 
+    @property
+    def centre(self) -> torch.Tensor:
+        """(K, 3) the grasp centre: the mean of the engaged pads' contact points, hand frame."""
+        return (self.p * self.b[..., None]).sum(1) / self.b.sum(1, keepdim=True).clamp_min(1.0)
+
     @classmethod
     def from_templates(
         cls, templates: Sequence, joint_digit: np.ndarray, link_digit: np.ndarray, device
@@ -59,6 +64,7 @@ class GraspCommand:
     b: torch.Tensor  # (W, L)
     p_ref: torch.Tensor  # (W, L, 3) hand frame
     n_ref: torch.Tensor  # (W, L, 3) hand frame
+    c_ref: torch.Tensor  # (W, 3) hand frame: the grasp centre (mean engaged p)
     joint_active: torch.Tensor  # (W, D) bool
     wrist_quat: torch.Tensor  # (W, 4) wbar_w, world
     d_trgt: torch.Tensor  # (W, 3) approach direction, world (from the wrist toward the object)
@@ -75,6 +81,7 @@ class GraspCommand:
             b=z(nworld, L),
             p_ref=z(nworld, L, 3),
             n_ref=z(nworld, L, 3),
+            c_ref=z(nworld, 3),
             joint_active=torch.zeros(nworld, D, dtype=torch.bool, device=device),
             wrist_quat=torch.tensor([1.0, 0, 0, 0], device=device).repeat(nworld, 1),
             d_trgt=z(nworld, 3),
@@ -96,6 +103,7 @@ class GraspCommand:
         put(self.b, table.b[tax])
         put(self.p_ref, table.p[tax])
         put(self.n_ref, table.n[tax])
+        put(self.c_ref, table.centre[tax])
         put(self.joint_active, table.joint_active[tax])
         put(self.wrist_quat, wrist_quat)
         put(self.d_trgt, d_trgt)

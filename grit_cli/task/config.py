@@ -37,6 +37,10 @@ class EpisodeConfig:
     """Terminate when the object is this far below its resting height (off the table)."""
     max_object_xy: float = 0.3
     """Terminate when the object is pushed this far away on the table (m)."""
+    early_stop: bool = False
+    """End an episode that can no longer succeed: no engaged link touches the object when the grasp
+    phase ends, or the object is back below success_height with no contact once the lift is done (the
+    paper runs every episode to its end; chosen by measurement, BENCHMARKS.md)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -69,6 +73,14 @@ class ResetConfig:
     preshape: float = 0.0
     """Start the fingers at q_open + preshape * (q_ref - q_open), within the joint limits: 0 the open
     hand, 1 the template."""
+    start: Literal["open", "pregrasp"] = "open"
+    """open: the fingers start as `preshape` says. pregrasp: the template's pre-grasp, digits the template
+    leaves out at q_ref and each joint of an engaged digit opened `pregrasp_open` from q_ref toward the
+    open hand, so alpha_mimic is 1 from the first step (the paper does not say how the hand starts).
+    Only observations that carry the grasp type start pre-shaped: rdg and graspxl start open."""
+    pregrasp_open: float = 0.4
+    """How far each engaged joint starts from q_ref toward the open hand in the pregrasp start (rad);
+    below reward.tau_act, so the start is inside the mimic margin."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -92,6 +104,9 @@ class ObservationConfig:
     """Basis points uniform in a ball of this radius centred on the palm (m)."""
     force_scale: float = 5.0
     """Contact forces are observed as log1p(f / force_scale)."""
+    phase: bool = False
+    """Append the episode phase to the actor's observation (grit only): the grasp phase's elapsed
+    fraction and the lift's. Without it the actor infers the lift from the wrist's motion."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -101,6 +116,10 @@ class RewardConfig:
     formulation: RewardName = "grit"
     gamma_r: float = 10.0
     """r_h: hand-centre proximity exp(-gamma_r ||x_rel||)."""
+    hand_centre: Literal["palm", "grasp"] = "palm"
+    """The hand point of r_h's proximity term: palm, the palm pad (x_rel as observed); grasp, the
+    template's grasp centre (the mean of its engaged pads p, in the hand frame), which is where the
+    object sits in a palm-free grasp such as a pinch."""
     gamma_l: float = 20.0
     """r_h: link-wise object distance exp(-gamma_l ||d_link||)."""
     gamma_dir: float = 2.0
@@ -114,6 +133,9 @@ class RewardConfig:
     lambda_c: float = 1.0
     lambda_i: float = 0.5
     """r_o = sum_l b_l [lambda_d n.n_ref + lambda_c c + lambda_i f]."""
+    r_o_norm: Literal["sum", "mean"] = "sum"
+    """sum: the paper's r_o, which grows with the number of engaged links (2 to 15); mean: divided by
+    L+ = sum b like r_h's link term, so every template's r_o is on one scale."""
     force_ref: float = 5.0
     """f in rewards is min(force / force_ref, 1) (N)."""
     gamma_ov: float = 1.0

@@ -24,6 +24,7 @@ from grit_cli.task import observations as O
 from grit_cli.task import rewards as R
 from grit_cli.task.command import GraspCommand, TemplateTable
 from grit_cli.task.config import TaskConfig
+from grit_cli.task.control import joint_targets
 from grit_cli.task.features import Features, extract
 from grit_cli.task.geometry import (
     GridSet,
@@ -38,6 +39,8 @@ from grit_cli.task.geometry import (
 from grit_cli.task.state import GraspState, read_state
 
 EPISODE_KEYS = ("success", "precision", "mje", "lift_height", "length", "failed")
+# per grasp type, over the episodes that end (training signals: which types learn)
+TYPE_KEYS = ("success", "lift_height", "alpha_mimic", "r_o")
 
 
 def make_backend(scene: Scene, name: str, nworld: int, nsubsteps: int, device: str) -> Backend:
@@ -162,9 +165,7 @@ class GraspEnv:
         # episodes start from the open hand (q = 0 clipped into the limits) or pre-shaped toward each
         # template (reset.preshape): start joints and their qpos per taxonomy
         self.q_open = self.q_limits.clamp(min=0.0)[:, 0].clamp(max=self.q_limits[:, 1])
-        k = self.cfg.reset.preshape
-        q_start = self.q_open + k * (self.templates.q_ref.to(dev) - self.q_open)
-        self.q_start = q_start.clamp(self.q_limits[:, 0], self.q_limits[:, 1])
+        self.q_start = start_pose(self.q_open, self.templates, self.q_limits, self.cfg)
         d, starts = mujoco.MjData(m), []
         for q in self.q_start.cpu().numpy():
             hand.set_q(m, d, q)
@@ -184,8 +185,10 @@ class GraspEnv:
         self.max_episode_length = self.grasp_steps + self.lift_steps + round(ep.hold_time / ep.control_dt)
         self._stats = {
             k: torch.zeros(W, device=dev)
-            for k in ("hold", "prec_num", "prec_den", "mje", "hold_steps", "lift")
+            for k in ("hold", "prec_num", "prec_den", "mje", "hold_steps", "lift", "alpha_mimic", "r_o")
         }
+        # per grasp type sums of the episodes that ended in a step: count, then TYPE_KEYS
+        self.type_sums = torch.zeros(1 + len(TYPE_KEYS), len(self.templates), device=dev)
         self._success = torch.zeros(W, dtype=torch.bool, device=dev)
         self.last_episode = {k: torch.zeros(W, device=dev) for k in EPISODE_KEYS}
         self.n_failed = torch.zeros((), dtype=torch.long, device=dev)
@@ -301,7 +304,8 @@ class GraspEnv:
         return self._obs(self.state, self.features)
 
     def _obs(self, s: GraspState, ft: Features) -> TensorDict:
-        blocks = O.teacher_blocks(s, ft, self.cmd, self.q_target, self.action, self.cfg.obs)
+        blocks = O.teacher_blocks(s, ft, self.cmd, self.q_target, self.action, self.cfg.obs,
+                                  self._phase() if self.cfg.obs.phase else None)
         policy = torch.cat(list(blocks.values()), dim=-1)
         t = self.episode_length_buf.float() / self.max_episode_length
         lifted = (s.obj_table - self.obj_rest)[:, None]
@@ -309,6 +313,13 @@ class GraspEnv:
         groups = {"policy": policy, "critic": critic}
         groups.update({name: fn(self, s, ft) for name, fn in self.obs_groups.items()})
         return TensorDict(groups, batch_size=[self.num_envs])
+
+    def _phase(self) -> torch.Tensor:
+        """(W, 2): the elapsed fraction of the grasp phase, and of the lift."""
+        t = self.episode_length_buf.float()
+        grasp = (t / self.grasp_steps).clamp(max=1.0)
+        lift = ((t - self.grasp_steps) / max(self.lift_steps, 1)).clamp(0.0, 1.0)
+        return torch.stack((grasp, lift), -1)
 
     def step(self, actions: torch.Tensor):
         cfg, ep = self.cfg, self.cfg.episode
@@ -333,9 +344,7 @@ class GraspEnv:
         after = ~grasp_phase[:, None]
         target_pos = torch.where(after, scripted, target_pos)
         target_quat = torch.where(after, self.hold_quat, target_quat)
-        q_target = torch.minimum(
-            torch.maximum(s.q + ac.joint_scale * a[:, 7:], self.q_limits[:, 0]), self.q_limits[:, 1]
-        )
+        q_target = joint_targets(s.q, a[:, 7:], self.q_limits, ac.joint_scale)
         self.q_target.copy_(q_target)
         ctrl = self.sim.get("ctrl").clone()
         ctrl[:, self._idx["actuators"]] = q_target
@@ -370,9 +379,16 @@ class GraspEnv:
         st["mje"] += hf * R.mje(s.q, self.cmd.q_ref, cfg.reward.tau_eval)
         st["hold_steps"] += hf
         st["lift"].copy_(torch.maximum(st["lift"], torch.where(failed, 0.0, height)))
+        st["alpha_mimic"] += terms["alpha_mimic"]
+        st["r_o"] += terms["r_o"]
         fell = height < -ep.fall_height
         pushed = (s.obj_pos[:, :2] - self.obj_start[:, :2]).norm(dim=-1) > ep.max_object_xy
         terminated = failed | fell | pushed
+        if ep.early_stop:
+            n = self.episode_length_buf  # steps done, this one included
+            untouched = (n == self.grasp_steps) & ((s.c * self.cmd.b).sum(-1) == 0)
+            dropped = (n >= self.grasp_steps + self.lift_steps) & (height < ep.success_height)
+            terminated |= untouched | (dropped & (s.c.sum(-1) == 0))
         time_out = self.episode_length_buf >= self.max_episode_length
         done = terminated | time_out
         self._record(done, failed)
@@ -404,6 +420,10 @@ class GraspEnv:
         }
         for k, v in values.items():
             self.last_episode[k].copy_(torch.where(done, v, self.last_episode[k]))
+        steps = self.episode_length_buf.float().clamp_min(1.0)
+        per_episode = torch.stack((torch.ones_like(steps), values["success"], values["lift_height"],
+                                   st["alpha_mimic"] / steps, st["r_o"] / steps))  # fmt: skip
+        self.type_sums = torch.zeros_like(self.type_sums).index_add_(1, self.cmd.tax, per_episode * done.float())
 
     def _episode_sums(self, done: torch.Tensor) -> dict[str, torch.Tensor]:
         """Sums and counts over the episodes that ended this step (the trainer averages them)."""
@@ -419,7 +439,22 @@ class GraspEnv:
         small = self.templates.two_three[self.cmd.tax].float()
         out["success_2_3"] = (self.last_episode["success"] * d * small).sum()
         out["count_2_3"] = (d * small).sum()
+        out["per_type"] = self.type_sums
         return out
+
+
+def start_pose(q_open: torch.Tensor, templates: TemplateTable, limits: torch.Tensor, cfg: TaskConfig) -> torch.Tensor:
+    """(K, D) the joints each grasp type's episodes start from (ResetConfig.start, .preshape)."""
+    rc, q_ref = cfg.reset, templates.q_ref.to(q_open.device)
+    if cfg.obs.kind != "grit":  # a policy that is not told the grasp type starts from the open hand
+        q = q_open.expand_as(q_ref)
+    elif rc.start == "pregrasp":
+        away = q_open - q_ref
+        opened = q_ref + torch.sign(away) * away.abs().clamp(max=rc.pregrasp_open)
+        q = torch.where(templates.joint_active.to(q_open.device), opened, q_ref)
+    else:
+        q = q_open + rc.preshape * (q_ref - q_open)
+    return q.clamp(limits[:, 0], limits[:, 1])
 
 
 def _sanitize(s: GraspState, ft: Features, failed: torch.Tensor) -> tuple[GraspState, Features]:

@@ -60,6 +60,7 @@ def teacher_blocks(
     q_target_prev: torch.Tensor,
     prev_action: torch.Tensor,
     cfg: ObservationConfig,
+    phase: torch.Tensor | None = None,
 ) -> dict[str, torch.Tensor]:
     """The teacher observation of `cfg.kind` as name -> (W, n) blocks, in the order they are concatenated."""
     if cfg.kind == "rdg":  # a_{t-1}, q, q_target - q, contacts and impulses, link heights, hand centre,
@@ -85,4 +86,6 @@ def teacher_blocks(
         blocks["d_table"] = ft.d_table
     if cfg.bps and ft.bps is not None:
         blocks["bps"] = ft.bps
+    if cfg.phase and phase is not None:
+        blocks["phase"] = phase
     return blocks

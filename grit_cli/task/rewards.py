@@ -19,6 +19,7 @@ import torch
 from grit_cli.task.command import GraspCommand
 from grit_cli.task.config import RewardConfig
 from grit_cli.task.features import Features
+from grit_cli.task.geometry import quat_apply
 from grit_cli.task.state import GraspState
 
 
@@ -40,11 +41,19 @@ class RewardContext:
 # ----------------------------------------------------------------------------- GRIT terms
 
 
-def r_h(ft: Features, cmd: GraspCommand, cfg: RewardConfig) -> torch.Tensor:
+def hand_offset(s: GraspState, ft: Features, cmd: GraspCommand, cfg: RewardConfig) -> torch.Tensor:
+    """(W, 3) object centre minus r_h's hand point: x_rel (the palm pad), or the template's grasp centre."""
+    if cfg.hand_centre == "palm":
+        return ft.x_rel
+    centre = s.wrist_pos + quat_apply(s.wrist_quat, cmd.c_ref)
+    return ft.palm_pos + ft.x_rel - centre
+
+
+def r_h(s: GraspState, ft: Features, cmd: GraspCommand, cfg: RewardConfig) -> torch.Tensor:
     """Reward approaching: hand-centre proximity plus engaged links' proximity to the surface."""
     L_plus = cmd.b.sum(-1).clamp_min(1.0)
     links = (cmd.b * torch.exp(-cfg.gamma_l * ft.d_link)).sum(-1) / L_plus
-    return torch.exp(-cfg.gamma_r * ft.x_rel.norm(dim=-1)) + links
+    return torch.exp(-cfg.gamma_r * hand_offset(s, ft, cmd, cfg).norm(dim=-1)) + links
 
 
 def alpha_dir(ft: Features, cmd: GraspCommand, cfg: RewardConfig) -> torch.Tensor:
@@ -71,7 +80,8 @@ def r_o(s: GraspState, cmd: GraspCommand, cfg: RewardConfig) -> torch.Tensor:
     n_hand = s.to_wrist(s.n)
     align = (n_hand * cmd.n_ref).sum(-1) * s.c
     per_link = cfg.lambda_d * align + cfg.lambda_c * s.c + cfg.lambda_i * force_term(s.f, cfg)
-    return (cmd.b * per_link).sum(-1)
+    total = (cmd.b * per_link).sum(-1)
+    return total if cfg.r_o_norm == "sum" else total / cmd.b.sum(-1).clamp_min(1.0)
 
 
 def alpha_obj(s: GraspState, ctx: RewardContext, cfg: RewardConfig) -> tuple[torch.Tensor, torch.Tensor]:
@@ -162,7 +172,7 @@ def compute(
     o_vel, o_xy = alpha_obj(s, ctx, cfg)
     a_mimic = alpha_mimic(s, cmd, cfg)
     terms = {
-        "r_h": r_h(ft, cmd, cfg),
+        "r_h": r_h(s, ft, cmd, cfg),
         "alpha_dir": a_dir,
         "alpha_vel": a_vel,
         "alpha_act": a_act,
