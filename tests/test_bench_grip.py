@@ -13,11 +13,12 @@ def test_a_closed_power_sphere_holds_the_can_and_a_frozen_hand_does_not(tiny_ycb
     from grit_cli.bench.grip import GripBenchOptions, run_grip_bench, summarize
     from grit_cli.task.config import ActionConfig, TaskConfig
 
-    opts = GripBenchOptions(objects=str(tiny_ycb_set), only=("005_tomato_soup_can",), taxonomy=("power_sphere",),
+    can = "005_tomato_soup_can"
+    opts = GripBenchOptions(objects=str(tiny_ycb_set), only=(can,), taxonomy=("power_sphere",),
                             masses=(0.1, 0.3), orientations=("side",))  # fmt: skip
     rows = run_grip_bench(opts)
     assert [(r["template"], r["object"], r["mass"]) for r in rows] == [
-        ("power_sphere", "005_tomato_soup_can", 0.1), ("power_sphere", "005_tomato_soup_can", 0.3)]  # fmt: skip
+        ("power_sphere", can, 0.1), ("power_sphere", can, 0.3)]  # fmt: skip
     assert all(r["held"] and r["slip_end"] < 0.05 and not r["failed"] for r in rows), rows
     assert all(0 < r["force_ratio"] <= 1.0 + 1e-6 for r in rows)  # MuJoCo keeps forces in range
     # fingers that may not move (joint targets pinned at q): the object falls out of the open hand
@@ -48,15 +49,17 @@ def test_finger_gain_scale_multiplies_kp_and_keeps_the_force_range(tiny_ycb_set,
 
 def test_bench_grip_rejects_bad_input(tiny_ycb_set, menagerie_root, tmp_path):
     env = {"MENAGERIE_ROOT": str(menagerie_root)}
-    for args, words in ((["--masses", "0.1,x"], "--masses"), (["--masses", "-1"], "positive"),
-                        (["--orientation", "up"], "--orientation"), (["--only", "nope"], "nope")):  # fmt: skip
+    cases = ((["--masses", "0.1,x"], "--masses"), (["--masses", "-1"], "positive"),
+             (["--orientation", "up"], "--orientation"), (["--only", "nope"], "nope"))  # fmt: skip
+    for args, words in cases:
         r = run_grit("bench", "grip", "--objects", str(tiny_ycb_set), *args, "-q", env=env)
         assert r.returncode == 2, (args, r.stderr)
         assert words in r.stderr and "Traceback" not in r.stderr, r.stderr
         assert len(r.stderr.strip().splitlines()) == 1, r.stderr
     out = tmp_path / "grip.json"
-    r = run_grit("bench", "grip", "--objects", str(tiny_ycb_set), "--only", "077_rubiks_cube", "--taxonomy",
-                 "tripod", "--masses", "0.05", "--orientation", "side", "--out", str(out), "-q", env=env)  # fmt: skip
+    r = run_grit("bench", "grip", "--objects", str(tiny_ycb_set), "--only", "077_rubiks_cube",
+                 "--taxonomy", "tripod", "--masses", "0.05", "--orientation", "side", "--out", str(out),
+                 "-q", env=env)  # fmt: skip
     assert r.returncode == 0, r.stderr
     data = json.loads(out.read_text())
     assert len(data["trials"]) == 1 and data["summary"][0]["template"] == "tripod"

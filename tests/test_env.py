@@ -317,8 +317,8 @@ def test_pregrasp_start_is_inside_the_mimic_margins_and_only_for_a_told_policy(h
     open_env = make_env(hand, objects, ["power_sphere", "tripod"], num_envs=2)
     force(open_env, tax=[0, 1], azimuth=[0.3, 0.3], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
     assert R.alpha_mimic(open_env.state, open_env.cmd, cfg.reward)[1] < 0.5
-    rdg = make_env(hand, objects, ["power_sphere", "tripod"], num_envs=2,
-                   cfg=TaskConfig(reset=ResetConfig(start="pregrasp"), obs=ObservationConfig(kind="rdg")))  # fmt: skip
+    rdg_cfg = TaskConfig(reset=ResetConfig(start="pregrasp"), obs=ObservationConfig(kind="rdg"))
+    rdg = make_env(hand, objects, ["power_sphere", "tripod"], num_envs=2, cfg=rdg_cfg)
     force(rdg, tax=[0, 1], azimuth=[0.3, 0.3], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
     torch.testing.assert_close(rdg.state.q, rdg.q_open.expand(2, -1), atol=1e-4, rtol=0)
 

@@ -30,7 +30,10 @@ from grit_cli.task.control import closing_action, joint_targets
 # wrist orientations (hand frame: +z out of the palm, +x along the fingers), fingers along world +x:
 # down, the palm facing the table (the object hangs from the fingers, which can cage it); side, the
 # palm facing world +y with the thumb up (gravity across the fingers: friction carries the load)
-ORIENTATIONS = {"down": np.array([0.0, 1.0, 0.0, 0.0]), "side": np.array([math.sqrt(0.5), -math.sqrt(0.5), 0, 0])}
+ORIENTATIONS = {
+    "down": np.array([0.0, 1.0, 0.0, 0.0]),
+    "side": np.array([math.sqrt(0.5), -math.sqrt(0.5), 0.0, 0.0]),
+}
 _WRIST_HEIGHT = 0.6  # m: far above the table, which plays no part
 
 
@@ -80,7 +83,8 @@ def _object_pose(model, data, hand, scene, obj, p_centre: np.ndarray, q_start: n
     oq = _yaw_quat(math.pi / 2 if across and obj.extents[0] > obj.extents[1] else 0.0)
     centroid = _quat_to_mat(oq) @ np.mean(obj.surface_points, axis=0)
     normal = R[:, 2]  # out of the palm, world
-    hand_bodies = set(int(b) for b in np.flatnonzero(model.body_rootid == model.body_rootid[idx.link_bodies[0]]))
+    hand_root = model.body_rootid[idx.link_bodies[0]]
+    hand_bodies = set(int(b) for b in np.flatnonzero(model.body_rootid == hand_root))
     for k in range(80):
         pos = wrist + R @ p_centre + normal * (0.002 * k) - centroid
         data.qpos[:] = model.qpos0
@@ -211,7 +215,8 @@ def run_grip_bench(opts: GripBenchOptions) -> list[dict]:
             failed |= np.asarray(f["time"]) < before + 0.5 * m.opt.timestep
             qpos, qvel = np.array(f["qpos"]), np.array(f["qvel"])
             speed_max = np.maximum(speed_max, np.nan_to_num(np.abs(qvel), nan=np.inf).max(-1))
-            force_ratio = np.maximum(force_ratio, (np.abs(np.array(f["actuator_force"][:, act])) / frange).max(-1))
+            force = np.abs(np.array(f["actuator_force"][:, act])) / frange
+            force_ratio = np.maximum(force_ratio, force.max(-1))
             # object centre in the hand frame (the wrist keeps its orientation)
             hand_pos = qpos[:, idx.hand_qpos : idx.hand_qpos + 3]
             rel = np.einsum("wij,wi->wj", R_hand, qpos[:, idx.object_qpos : idx.object_qpos + 3] - hand_pos)
@@ -226,8 +231,9 @@ def run_grip_bench(opts: GripBenchOptions) -> list[dict]:
     for w, (t, i, mass, ori) in enumerate(worlds):
         tp = templates[t]
         rows.append({
-            "template": tp.slug, "feix_id": tp.feix_id, "class": tp.grasp_class, "finger_group": tp.finger_group,
-            "object": objects[i].name, "orientation": ori, "mass": float(mass),
+            "template": tp.slug, "feix_id": tp.feix_id, "class": tp.grasp_class,
+            "finger_group": tp.finger_group, "object": objects[i].name, "orientation": ori,
+            "mass": float(mass),
             "held": bool(end_slip[w] < opts.slip and not failed[w]),
             "slip_end": float(end_slip[w]), "slip_max": float(slip_max[w]),
             "force_ratio": float(force_ratio[w]), "max_speed": float(speed_max[w]), "failed": bool(failed[w]),
@@ -278,11 +284,12 @@ def table(summary: list[dict]) -> str:
         lines.append(
             f"{s['template'][:24]:24s} {s['class'][:5]:5s} {s['finger_group']:4s} "
             + " ".join(f"{s['held'][c]:9.2f}" for c in cols)
-            + f"  {s['held_mass']:7.2f}  {goal:>4s}  {s['held_trials'] / s['trials']:4.0%}  {s['force_ratio']:7.2f}"
-            + f"  {s['failed']:6d}"
+            + f"  {s['held_mass']:7.2f}  {goal:>4s}  {s['held_trials'] / s['trials']:4.0%}"
+            + f"  {s['force_ratio']:7.2f}  {s['failed']:6d}"
         )
     met = [s for s in summary if s["goal"] is not None]
     held = sum(s["held_trials"] for s in summary) / max(sum(s["trials"] for s in summary), 1)
-    lines.append(f"goal met by {sum(bool(s['meets_goal']) for s in met)} of {len(met)} templates with a goal; "
+    n_met = sum(bool(s["meets_goal"]) for s in met)
+    lines.append(f"goal met by {n_met} of {len(met)} templates with a goal; "
                  f"{held:.0%} of all (template, object, orientation, mass) trials held")  # fmt: skip
     return "\n".join(lines)

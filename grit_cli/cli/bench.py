@@ -67,7 +67,7 @@ def register(app: typer.Typer) -> None:
             "down,side"
         ),
         set_: Set = None,
-        out: Annotated[Path | None, typer.Option(help="Also write every trial and the summary as JSON here.")] = None,
+        out: Annotated[Path | None, typer.Option(help="Also write trials and summary as JSON.")] = None,
         quiet: Quiet = False,
         json_output: Json = False,
         debug: Debug = False,
@@ -96,10 +96,10 @@ def register(app: typer.Typer) -> None:
             raise GritError(f"unknown --orientation '{orientation}': use down, side or down,side")
         tax = "all" if taxonomy == "all" else tuple(t.strip() for t in taxonomy.split(",") if t.strip())
         task = resolve(TaskConfig, overrides=set_ or ())
-        rows = run_grip_bench(GripBenchOptions(objects=objects, only=tuple(only or ()), taxonomy=tax, masses=mass,
-                                               orientations=oris, task=task))  # fmt: skip
+        opts = GripBenchOptions(objects=objects, only=tuple(only or ()), taxonomy=tax, masses=mass,
+                                orientations=oris, task=task)  # fmt: skip
+        rows = run_grip_bench(opts)
         summary = summarize(rows)
         if out:
             write_json_atomic(out, {"summary": summary, "trials": rows})
         console.result({"summary": summary}, table(summary))
-

@@ -108,7 +108,9 @@ class EpisodeStats:
         return out
 
 
-def type_rates(per_type: np.ndarray, types: tuple[str, ...], groups: dict[str, np.ndarray]) -> dict[str, float]:
+def type_rates(
+    per_type: np.ndarray, types: tuple[str, ...], groups: dict[str, np.ndarray]
+) -> dict[str, float]:
     """Per-type and per-group means from per-type sums (count, then TYPE_KEYS) of finished episodes."""
     out: dict[str, float] = {}
     if not types:

@@ -304,8 +304,15 @@ class GraspEnv:
         return self._obs(self.state, self.features)
 
     def _obs(self, s: GraspState, ft: Features) -> TensorDict:
-        blocks = O.teacher_blocks(s, ft, self.cmd, self.q_target, self.action, self.cfg.obs,
-                                  self._phase() if self.cfg.obs.phase else None)
+        blocks = O.teacher_blocks(
+            s,
+            ft,
+            self.cmd,
+            self.q_target,
+            self.action,
+            self.cfg.obs,
+            self._phase() if self.cfg.obs.phase else None,
+        )
         policy = torch.cat(list(blocks.values()), dim=-1)
         t = self.episode_length_buf.float() / self.max_episode_length
         lifted = (s.obj_table - self.obj_rest)[:, None]
@@ -423,7 +430,8 @@ class GraspEnv:
         steps = self.episode_length_buf.float().clamp_min(1.0)
         per_episode = torch.stack((torch.ones_like(steps), values["success"], values["lift_height"],
                                    st["alpha_mimic"] / steps, st["r_o"] / steps))  # fmt: skip
-        self.type_sums = torch.zeros_like(self.type_sums).index_add_(1, self.cmd.tax, per_episode * done.float())
+        ended = per_episode * done.float()
+        self.type_sums = torch.zeros_like(self.type_sums).index_add_(1, self.cmd.tax, ended)
 
     def _episode_sums(self, done: torch.Tensor) -> dict[str, torch.Tensor]:
         """Sums and counts over the episodes that ended this step (the trainer averages them)."""
@@ -443,7 +451,9 @@ class GraspEnv:
         return out
 
 
-def start_pose(q_open: torch.Tensor, templates: TemplateTable, limits: torch.Tensor, cfg: TaskConfig) -> torch.Tensor:
+def start_pose(
+    q_open: torch.Tensor, templates: TemplateTable, limits: torch.Tensor, cfg: TaskConfig
+) -> torch.Tensor:
     """(K, D) the joints each grasp type's episodes start from (ResetConfig.start, .preshape)."""
     rc, q_ref = cfg.reset, templates.q_ref.to(q_open.device)
     if cfg.obs.kind != "grit":  # a policy that is not told the grasp type starts from the open hand
