@@ -1,19 +1,33 @@
-"""Learning curves from runs' metrics.h5: success rate and episode return against environment steps.
+"""Learning curves from runs' metrics.h5, overall and per finger group, and the benchmark row of a run.
 
     python -m grit_cli.rl.curve runs/teacher_ycb_all_grit_s0 --out curve.png
+    python -m grit_cli.rl.curve runs/a runs/b --table        # BENCHMARKS.md rows (last 50 iterations)
 
-Dotted vertical lines mark where a run was resumed (config.json "invocations").
+The figure: success rate and episode return against environment steps, then success, lift height,
+alpha_mimic and r_o per finger group (2-3 and 4-5 digits engaged; dashed). Dotted vertical lines mark
+where a run was resumed (config.json "invocations").
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 
 import numpy as np
 
 from grit_cli.rl.metrics import read_metrics
+
+GROUPS = ("2-3", "4-5")
+# (title, overall column, per-group key, scale)
+PANELS = (
+    ("success rate (%): lifted 5 cm, held 3 s", "train/success_rate", "success_rate", 100.0),
+    ("episode return", "train/episode_return", None, 1.0),
+    ("lift height (cm, episode max)", "train/lift_height", "lift_height", 100.0),
+    ("alpha_mimic (episode mean)", "reward/alpha_mimic", "alpha_mimic", 1.0),
+    ("r_o (episode mean)", "reward/r_o", "r_o", 1.0),
+)
 
 
 def smooth(y: np.ndarray, window: int) -> np.ndarray:
@@ -28,42 +42,105 @@ def smooth(y: np.ndarray, window: int) -> np.ndarray:
 
 
 def plot_curve(runs: list[Path], out: Path, window: int = 10, title: str = "") -> Path:
-    """Write a PNG of success rate and mean episode return against env steps for each run."""
+    """Write a PNG of each run's learning curves (PANELS) against env steps."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (ax_s, ax_r) = plt.subplots(1, 2, figsize=(11, 4), constrained_layout=True)
+    fig, axes = plt.subplots(2, 3, figsize=(15, 7.5), constrained_layout=True)
+    axes = axes.ravel()
     for run in runs:
         run = Path(run)
         m = read_metrics(run)
         x = m["env_steps"] / 1e6
-        for ax, key, scale in ((ax_s, "train/success_rate", 100.0), (ax_r, "train/episode_return", 1.0)):
-            y = m[key] * scale
-            (line,) = ax.plot(x, smooth(y, window), label=run.name)
-            ax.plot(x, y, color=line.get_color(), alpha=0.2, linewidth=0.8)
+        color = None
+        for ax, (_t, key, group_key, scale) in zip(axes, PANELS, strict=False):
+            if key in m:
+                y = m[key] * scale
+                (line,) = ax.plot(x, smooth(y, window), label=run.name, color=color)
+                color = line.get_color()
+                ax.plot(x, y, color=color, alpha=0.2, linewidth=0.8)
+            for g, style in zip(GROUPS, ("--", ":"), strict=True):
+                col = f"group/{g}/{group_key}"
+                if group_key and col in m:
+                    ax.plot(x, smooth(m[col] * scale, window), color=color, linestyle=style, linewidth=1.0,
+                            label=f"{run.name} ({g} digits)")  # fmt: skip
         cfg = run / "config.json"
         if cfg.exists():
             for inv in json.loads(cfg.read_text()).get("invocations", [])[1:]:
                 i = inv["start_iteration"]
                 if 0 < i <= len(x):
-                    for ax in (ax_s, ax_r):
-                        ax.axvline(x[i - 1], color=line.get_color(), linestyle=":", linewidth=0.8)
-    ax_s.set(xlabel="environment steps (millions)", ylabel="success rate (%)", ylim=(0, 100))
-    ax_r.set(xlabel="environment steps (millions)", ylabel="mean episode return")
-    ax_s.set_title(f"success (lifted 5 cm, held 3 s); mean of {window} iterations", fontsize=9)
-    ax_r.set_title("episode return", fontsize=9)
-    for ax in (ax_s, ax_r):
+                    for ax in axes[: len(PANELS)]:
+                        ax.axvline(x[i - 1], color=color, linestyle=":", linewidth=0.8)
+    for ax, (t, *_r) in zip(axes, PANELS, strict=False):
+        ax.set(xlabel="environment steps (millions)")
+        ax.set_title(f"{t}; mean of {window} iterations", fontsize=9)
         ax.grid(alpha=0.3)
-    ax_s.legend(fontsize=8)
+    axes[0].set_ylim(0, 100)
+    axes[0].legend(fontsize=7)
+    axes[-1].axis("off")
     if title:
         fig.suptitle(title, fontsize=10)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120)
+    fig.savefig(out, dpi=110)
     plt.close(fig)
     return out
+
+
+def benchmark_row(run: Path, window: int = 50) -> dict[str, float]:
+    """The learnability benchmark's row of a run: means over its last `window` iterations.
+
+    Overall columns are per-iteration means; per-group success is episode-weighted (groups see few
+    episodes per iteration)."""
+    m = read_metrics(run)
+
+    def mean(key: str) -> float:
+        v = m.get(key)
+        if v is None:
+            return math.nan
+        v = v[-window:]
+        v = v[np.isfinite(v)]
+        return float(v.mean()) if len(v) else math.nan
+
+    def group(g: str, key: str) -> float:
+        n, v = m.get(f"group/{g}/episodes"), m.get(f"group/{g}/{key}")
+        if n is None or v is None:
+            return math.nan
+        n, v = n[-window:], v[-window:]
+        ok = np.isfinite(v) & (n > 0)
+        return float((v[ok] * n[ok]).sum() / n[ok].sum()) if ok.any() else math.nan
+
+    row = {"iterations": int(m["iteration"][-1]) + 1, "env_steps": float(m["env_steps"][-1])}
+    for k in ("success_rate", "lift_height", "precision", "mje", "episode_return"):
+        row[k] = mean(f"train/{k}")
+    row["alpha_mimic"] = mean("reward/alpha_mimic")
+    for g in GROUPS:
+        row[f"success_{g}"] = group(g, "success_rate")
+        row[f"lift_{g}"] = group(g, "lift_height")
+        row[f"alpha_mimic_{g}"] = group(g, "alpha_mimic")
+    return row
+
+
+def benchmark_table(runs: list[Path], window: int = 50) -> str:
+    """Markdown rows of benchmark_row for each run."""
+    head = ("| run | M steps | success | 2-3 | 4-5 | lift cm (2-3 / 4-5) | alpha_mimic (2-3 / 4-5) "
+            "| precision | MJE |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|")  # fmt: skip
+    lines = [head]
+    pct = lambda x: "-" if not math.isfinite(x) else f"{100 * x:.1f} %"  # noqa: E731
+    num = lambda x, d=2: "-" if not math.isfinite(x) else f"{x:.{d}f}"  # noqa: E731
+    for run in runs:
+        r = benchmark_row(Path(run), window)
+        cm = lambda k, r=r: num(100 * r[k], 1)  # noqa: E731
+        lift = f"{cm('lift_height')} ({cm('lift_2-3')} / {cm('lift_4-5')})"
+        mimic = f"{num(r['alpha_mimic'])} ({num(r['alpha_mimic_2-3'])} / {num(r['alpha_mimic_4-5'])})"
+        lines.append(
+            f"| {Path(run).name} | {r['env_steps'] / 1e6:.1f} | {pct(r['success_rate'])} "
+            f"| {pct(r['success_2-3'])} | {pct(r['success_4-5'])} | {lift} | {mimic} "
+            f"| {num(r['precision'])} | {num(r['mje'])} |"
+        )
+    return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -72,7 +149,11 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--out", type=Path, default=Path("curve.png"))
     p.add_argument("--window", type=int, default=10)
     p.add_argument("--title", default="")
+    p.add_argument("--table", action="store_true", help="print the benchmark rows (last 50 iterations)")
     a = p.parse_args(argv)
+    if a.table:
+        print(benchmark_table(a.runs))
+        return
     print(plot_curve(a.runs, a.out, a.window, a.title))
 
 
