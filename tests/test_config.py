@@ -84,6 +84,23 @@ def test_stored_teacher_configs_from_before_obs_kind_read_as_they_trained():
     assert from_dict(new, "config.json").task.reward.mimic_weight == 0.5
 
 
+def test_stored_configs_without_the_learnability_keys_read_as_they_trained():
+    """A run stored before finger_kp_scale, reset.start, ... existed trained with their first values,
+    whatever the defaults are now (the committed example teacher is one)."""
+    import json
+    from pathlib import Path
+
+    from grit_cli.rl.config import LEGACY_TASK_VALUES, TeacherConfig, from_dict
+
+    example = Path(__file__).parents[1] / "docs/examples/teacher_cpu_ycb6_2types/config.json"
+    task = from_dict(json.loads(example.read_text())["config"], str(example)).task
+    for (section, key), value in LEGACY_TASK_VALUES.items():
+        assert getattr(getattr(task, section), key) == value, (section, key)
+    new = to_dict(TeacherConfig())
+    new["task"]["physics"]["finger_kp_scale"] = 3.0  # a stored value is kept
+    assert from_dict(new, "config.json").task.physics.finger_kp_scale == 3.0
+
+
 def test_default_run_names_tell_the_baseline_variants_apart():
     from grit_cli.rl.config import TeacherConfig
     from grit_cli.rl.teacher import default_name

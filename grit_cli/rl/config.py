@@ -172,10 +172,29 @@ def from_dict(data: dict[str, Any], where: str) -> TeacherConfig:
     return _apply(TeacherConfig(), upgrade_config(data), where)
 
 
+# task keys added after runs were stored, with the value such a run trained with (their defaults may differ)
+LEGACY_TASK_VALUES = {
+    ("physics", "finger_kp_scale"): 1.0,
+    ("reset", "start"): "open",
+    ("reward", "hand_centre"): "palm",
+    ("reward", "r_o_norm"): "sum",
+    ("episode", "early_stop"): False,
+    ("obs", "phase"): False,
+}
+
+
 def upgrade_config(data: dict[str, Any]) -> dict[str, Any]:
-    """Read configs stored before task.obs.kind existed as they trained: they hold w_mimic = 1 for
-    every formulation, which only naive-sum used (rdg and graspxl now add w_mimic * alpha_mimic)."""
+    """Read stored configs as they trained: keys added since (LEGACY_TASK_VALUES) get the value of their
+    time, and configs from before task.obs.kind hold w_mimic = 1 for every formulation, which only
+    naive-sum used (rdg and graspxl now add w_mimic * alpha_mimic)."""
     task = data.get("task")
+    if isinstance(task, dict):
+        task = dict(task)
+        for (section, key), value in LEGACY_TASK_VALUES.items():
+            part = task.get(section)
+            if isinstance(part, dict) and key not in part:
+                task[section] = {**part, key: value}
+        data = {**data, "task": task}
     if not isinstance(task, dict) or "kind" in (task.get("obs") or {}):
         return data
     reward = task.get("reward") or {}
