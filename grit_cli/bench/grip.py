@@ -186,6 +186,7 @@ def run_grip_bench(opts: GripBenchOptions) -> list[dict]:
     pinned = np.array(f["qpos"][:, o_qp])
     frange = np.abs(m.actuator_forcerange[act]).max(-1)
     q_ref, joint_active = table.q_ref.double()[tax], table.joint_active[tax]
+    q_target = q_start[tax].clone()
     close_steps = round(opts.close_time / ep.control_dt)
     lift_steps = round(opts.lift_time / ep.control_dt)
     hold_steps = round(opts.hold_time / ep.control_dt)
@@ -199,8 +200,9 @@ def run_grip_bench(opts: GripBenchOptions) -> list[dict]:
     with console.progress("grip bench", nsteps) as advance:
         for step in range(nsteps):
             q = torch.as_tensor(np.array(f["actuator_length"][:, act]))
-            a = closing_action(q, q_ref, q_open, joint_active, ac.joint_scale, opts.overshoot)
-            f["ctrl"][:, act] = joint_targets(q, a, limits, ac.joint_scale).numpy()
+            a = closing_action(q, q_target, q_ref, q_open, joint_active, ac, opts.overshoot)
+            q_target = joint_targets(q, q_target, a, limits, ac)
+            f["ctrl"][:, act] = q_target.numpy()
             if step < close_steps:
                 f["qpos"][:, o_qp] = pinned
                 f["qvel"][:, o_qv] = 0.0

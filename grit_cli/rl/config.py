@@ -175,6 +175,7 @@ def from_dict(data: dict[str, Any], where: str) -> TeacherConfig:
 # task keys added after runs were stored, with the value such a run trained with (their defaults may differ)
 LEGACY_TASK_VALUES = {
     ("physics", "finger_kp_scale"): 1.0,
+    ("action", "joint_mode"): "current",
     ("reset", "start"): "open",
     ("reward", "hand_centre"): "palm",
     ("reward", "r_o_norm"): "sum",

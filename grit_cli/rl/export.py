@@ -140,7 +140,7 @@ def spec(env, layout: StudentLayout, model: StudentModel, obs_cfg: Any, basis: t
             _part("wrist_rotation_delta", 4, "[-1, 1]", scale=ac.wrist_rot_scale,
                   rule="dq = normalize((1, 0, 0, 0) + scale * a[3:7]); wrist orientation target = w * dq"),
             _part("joint_delta", D, "[-1, 1]", order=joints, scale_rad=ac.joint_scale,
-                  rule="q_target = clip(q + scale_rad * a[7:], joint_limits_rad)")]},
+                  rule=_joint_rule(ac))]},
         {"name": "contacts", "shape": ["batch", 2 * L], "components": [
             _part("c_hat", L, "0 | 1", order=links, description="reconstructed contacts (> 0.5: contact)"),
             _part("f_hat", L, f"log1p(f / {cfg.obs.force_scale}), f in N", order=links,
@@ -199,3 +199,10 @@ def export_student(model: StudentModel, observation, env, onnx_path: Path, spec_
                {"check": check})  # fmt: skip
     write_json_atomic(spec_path, doc)
     return check
+
+
+def _joint_rule(ac) -> str:
+    if ac.joint_mode == "current":
+        return "q_target = clip(q + scale_rad * a[7:], joint_limits_rad)"
+    lead = ac.joint_lead
+    return f"q_target = q_target_prev + scale_rad * a[7:], clipped to [q - {lead}, q + {lead}] and the limits"

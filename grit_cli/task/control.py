@@ -8,23 +8,35 @@ from __future__ import annotations
 
 import torch
 
+from grit_cli.task.config import ActionConfig
 
-def joint_targets(q: torch.Tensor, a: torch.Tensor, limits: torch.Tensor, scale: float) -> torch.Tensor:
-    """qbar = clip(q + scale * a, limits): the PD target relative to the current joints (W, D)."""
-    return torch.minimum(torch.maximum(q + scale * a, limits[:, 0]), limits[:, 1])
+
+def joint_targets(
+    q: torch.Tensor, q_target_prev: torch.Tensor, a: torch.Tensor, limits: torch.Tensor, cfg: ActionConfig
+) -> torch.Tensor:
+    """The PD targets (W, D) of finger action a: relative to the current joints (the paper's
+    qbar = q + scale * a) or to the previous target, within joint_lead of q (ActionConfig.joint_mode)."""
+    if cfg.joint_mode == "current":
+        qbar = q + cfg.joint_scale * a
+    else:
+        qbar = q_target_prev + cfg.joint_scale * a
+        qbar = torch.minimum(torch.maximum(qbar, q - cfg.joint_lead), q + cfg.joint_lead)
+    return torch.minimum(torch.maximum(qbar, limits[:, 0]), limits[:, 1])
 
 
 def closing_action(
     q: torch.Tensor,
+    q_target_prev: torch.Tensor,
     q_ref: torch.Tensor,
     q_open: torch.Tensor,
     joint_active: torch.Tensor,
-    scale: float,
+    cfg: ActionConfig,
     overshoot: float,
 ) -> torch.Tensor:
     """The finger action (W, D) that closes a template: joints of engaged digits driven `overshoot` rad
     past q_ref in the direction from the open hand to q_ref (so they press on what they meet), the
-    others held at q_ref; saturated at +-1 like a policy's."""
+    others held at q_ref; saturated at +-1 like a policy's, from what the action adds to."""
     direction = torch.sign(q_ref - q_open) * joint_active.float()
     goal = q_ref + overshoot * direction
-    return ((goal - q) / scale).clamp(-1.0, 1.0)
+    base = q if cfg.joint_mode == "current" else q_target_prev
+    return ((goal - base) / cfg.joint_scale).clamp(-1.0, 1.0)
