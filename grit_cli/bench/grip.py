@@ -201,7 +201,7 @@ def run_grip_bench(opts: GripBenchOptions) -> list[dict]:
         for step in range(nsteps):
             q = torch.as_tensor(np.array(f["actuator_length"][:, act]))
             a = closing_action(q, q_target, q_ref, q_open, joint_active, ac, opts.overshoot)
-            q_target = joint_targets(q, q_target, a, limits, ac)
+            q_target = joint_targets(q, q_target, q_ref, a, limits, ac)
             f["ctrl"][:, act] = q_target.numpy()
             if step < close_steps:
                 f["qpos"][:, o_qp] = pinned

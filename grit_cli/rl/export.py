@@ -204,5 +204,7 @@ def export_student(model: StudentModel, observation, env, onnx_path: Path, spec_
 def _joint_rule(ac) -> str:
     if ac.joint_mode == "current":
         return "q_target = clip(q + scale_rad * a[7:], joint_limits_rad)"
+    if ac.joint_mode == "template":
+        return f"q_target = clip(q_ref + {ac.joint_residual} * a[7:], joint_limits_rad)"
     lead = ac.joint_lead
     return f"q_target = q_target_prev + scale_rad * a[7:], clipped to [q - {lead}, q + {lead}] and the limits"

@@ -53,13 +53,17 @@ class ActionConfig:
     """Quaternion-delta scale: dquat = normalize((1, 0, 0, 0) + scale * a[3:7])."""
     joint_scale: float = 0.15
     """Radians of joint-target displacement per unit action per step."""
-    joint_mode: Literal["current", "target"] = "current"
+    joint_mode: Literal["current", "target", "template"] = "current"
     """What the joint delta adds to: current, the joints now (the paper's qbar = q + dq: a zero action
     lets a finger go slack, so holding a grip takes a positive action every step); target, the previous
-    target (qbar = qbar- + dq, kept within joint_lead of q: a zero action keeps squeezing)."""
+    target (qbar = qbar- + dq, kept within joint_lead of q: a zero action keeps squeezing); template,
+    the commanded q_ref (qbar = q_ref + joint_residual * a: a zero action holds the template, and
+    exploration noise jitters around it instead of accumulating)."""
     joint_lead: float = 0.25
     """target mode: how far the joint target may lead the joints (rad); the grip's torque is kp times
     this at most (the force range caps it too)."""
+    joint_residual: float = 0.6
+    """template mode: radians of target offset from q_ref per unit action."""
 
 
 @dataclasses.dataclass(frozen=True)

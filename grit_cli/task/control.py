@@ -12,15 +12,23 @@ from grit_cli.task.config import ActionConfig
 
 
 def joint_targets(
-    q: torch.Tensor, q_target_prev: torch.Tensor, a: torch.Tensor, limits: torch.Tensor, cfg: ActionConfig
+    q: torch.Tensor,
+    q_target_prev: torch.Tensor,
+    q_ref: torch.Tensor,
+    a: torch.Tensor,
+    limits: torch.Tensor,
+    cfg: ActionConfig,
 ) -> torch.Tensor:
-    """The PD targets (W, D) of finger action a: relative to the current joints (the paper's
-    qbar = q + scale * a) or to the previous target, within joint_lead of q (ActionConfig.joint_mode)."""
+    """The PD targets (W, D) of finger action a (ActionConfig.joint_mode): relative to the current
+    joints (the paper's qbar = q + scale * a), to the previous target within joint_lead of q, or to
+    the commanded template q_ref."""
     if cfg.joint_mode == "current":
         qbar = q + cfg.joint_scale * a
-    else:
+    elif cfg.joint_mode == "target":
         qbar = q_target_prev + cfg.joint_scale * a
         qbar = torch.minimum(torch.maximum(qbar, q - cfg.joint_lead), q + cfg.joint_lead)
+    else:
+        qbar = q_ref + cfg.joint_residual * a
     return torch.minimum(torch.maximum(qbar, limits[:, 0]), limits[:, 1])
 
 
@@ -38,5 +46,7 @@ def closing_action(
     others held at q_ref; saturated at +-1 like a policy's, from what the action adds to."""
     direction = torch.sign(q_ref - q_open) * joint_active.float()
     goal = q_ref + overshoot * direction
+    if cfg.joint_mode == "template":
+        return ((goal - q_ref) / cfg.joint_residual).clamp(-1.0, 1.0)
     base = q if cfg.joint_mode == "current" else q_target_prev
     return ((goal - base) / cfg.joint_scale).clamp(-1.0, 1.0)

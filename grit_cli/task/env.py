@@ -351,7 +351,7 @@ class GraspEnv:
         after = ~grasp_phase[:, None]
         target_pos = torch.where(after, scripted, target_pos)
         target_quat = torch.where(after, self.hold_quat, target_quat)
-        q_target = joint_targets(s.q, self.q_target, a[:, 7:], self.q_limits, ac)
+        q_target = joint_targets(s.q, self.q_target, self.cmd.q_ref, a[:, 7:], self.q_limits, ac)
         self.q_target.copy_(q_target)
         ctrl = self.sim.get("ctrl").clone()
         ctrl[:, self._idx["actuators"]] = q_target
