@@ -362,3 +362,18 @@ def test_phase_block_and_per_type_episode_sums(hand, objects):
     assert per_type[0].tolist() == [1.0, 2.0]
     am = TYPE_KEYS.index("alpha_mimic") + 1
     assert 0 < per_type[am, 1] <= 2.0 and per_type[1].sum() == 0  # mean alpha_mimic of each, no success
+
+
+def test_template_joint_mode_holds_the_template_under_zero_actions(hand, objects):
+    """joint_mode=template: a zero finger action is the template, whatever the joints did before."""
+    from grit_cli.task.config import ActionConfig
+
+    cfg = TaskConfig(action=ActionConfig(joint_mode="template"))
+    env = make_env(hand, objects[:1], ["tripod", "power_sphere"], num_envs=2, cfg=cfg)
+    force(env, tax=[0, 1], azimuth=[0.0, math.pi], elevation=[1.2, 1.2], yaw=[0.0, 0.0])
+    for _ in range(10):  # the wrist backs off upwards, away from the object: nothing touches the fingers
+        a = torch.zeros(2, env.num_actions)
+        a[:, 2] = -0.5
+        env.step(a)
+    torch.testing.assert_close(env.q_target, env.cmd.q_ref.clamp(env.q_limits[:, 0], env.q_limits[:, 1]))
+    assert (env.state.q - env.cmd.q_ref).abs().max() < 0.1
