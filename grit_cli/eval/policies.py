@@ -23,6 +23,7 @@ from grit_cli.config import _apply, to_dict
 from grit_cli.errors import GritError
 from grit_cli.rl.config import upgrade_config
 from grit_cli.task.config import TaskConfig
+from grit_cli.task.control import action_for_target
 from grit_cli.task.geometry import quat_apply_inverse
 
 
@@ -81,8 +82,11 @@ class ReachClosePolicy:
         step = step / n * n.clamp(max=ac.wrist_pos_scale)
         reach = (ft.d_link[:, env.palm_link] > self.stop_gap) & (t < self.reach_steps)
         a[:, :3] = quat_apply_inverse(s.wrist_quat, step * reach[:, None].float()) / ac.wrist_pos_scale
-        close = (t >= self.close_after).float()[:, None]
-        a[:, 7:] = close * (env.cmd.q_ref - s.q) / ac.joint_scale
+        # fingers: where they are until close_after (the joints now, or the held target), then q_ref
+        close = (t >= self.close_after)[:, None]
+        hold = s.q if ac.joint_mode == "current" else env.q_target
+        goal = torch.where(close, env.cmd.q_ref, hold)
+        a[:, 7:] = action_for_target(goal, s.q, env.q_target, env.cmd.q_ref, ac)
         return a.clamp(-1.0, 1.0)
 
 

@@ -45,7 +45,14 @@ def closing_action(
     past q_ref in the direction from the open hand to q_ref (so they press on what they meet), the
     others held at q_ref; saturated at +-1 like a policy's, from what the action adds to."""
     direction = torch.sign(q_ref - q_open) * joint_active.float()
-    goal = q_ref + overshoot * direction
+    return action_for_target(q_ref + overshoot * direction, q, q_target_prev, q_ref, cfg)
+
+
+def action_for_target(
+    goal: torch.Tensor, q: torch.Tensor, q_target_prev: torch.Tensor, q_ref: torch.Tensor, cfg: ActionConfig
+) -> torch.Tensor:
+    """The finger action (W, D), saturated at +-1, whose target moves toward `goal` (joint_targets
+    inverted): a scripted controller's way to say where the fingers should go in any joint mode."""
     if cfg.joint_mode == "template":
         return ((goal - q_ref) / cfg.joint_residual).clamp(-1.0, 1.0)
     base = q if cfg.joint_mode == "current" else q_target_prev
