@@ -39,7 +39,8 @@ class EpisodeConfig:
     """Terminate when the object is pushed this far away on the table (m)."""
     early_stop: bool = False
     """End an episode that can no longer succeed: no engaged link touches the object when the grasp
-    phase ends, or the object is back below success_height with no contact once the lift is done (the
+    phase ends (no link at all for the rdg and graspxl observations, which are not told the grasp
+    type), or the object is back below success_height with no contact once the lift is done (the
     paper runs every episode to its end; chosen by measurement, BENCHMARKS.md)."""
 
 

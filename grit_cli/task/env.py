@@ -393,7 +393,9 @@ class GraspEnv:
         terminated = failed | fell | pushed
         if ep.early_stop:
             n = self.episode_length_buf  # steps done, this one included
-            untouched = (n == self.grasp_steps) & ((s.c * self.cmd.b).sum(-1) == 0)
+            # a policy told the grasp type must touch with its engaged links; the baselines, with any
+            touching = (s.c * self.cmd.b).sum(-1) if cfg.obs.kind == "grit" else s.c.sum(-1)
+            untouched = (n == self.grasp_steps) & (touching == 0)
             dropped = (n >= self.grasp_steps + self.lift_steps) & (height < ep.success_height)
             terminated |= untouched | (dropped & (s.c.sum(-1) == 0))
         time_out = self.episode_length_buf >= self.max_episode_length
