@@ -39,7 +39,7 @@ def test_finger_gain_scale_multiplies_kp_and_keeps_the_force_range(tiny_ycb_set,
 
     hand = load_hand("shadow_hand")
     objects = list(load_object_set(tiny_ycb_set))[:1]
-    m1 = build_scene(hand, objects, PhysicsConfig()).master
+    m1 = build_scene(hand, objects, PhysicsConfig(finger_kp_scale=1.0)).master
     m4 = build_scene(hand, objects, PhysicsConfig(finger_kp_scale=4.0)).master
     ids = [m1.actuator(a).id for a in hand.actuators]
     np.testing.assert_allclose(m4.actuator_gainprm[ids, 0], 4 * m1.actuator_gainprm[ids, 0])

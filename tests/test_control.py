@@ -11,10 +11,11 @@ LIMITS = torch.tensor([[-1.0, 1.0], [0.0, 2.0]])
 def test_current_mode_is_the_papers_qbar_equals_q_plus_dq():
     q, prev, q_ref = torch.tensor([[0.5, 1.0]]), torch.tensor([[0.9, 1.9]]), torch.tensor([[0.0, 1.5]])
     a = torch.tensor([[1.0, -1.0]])
-    out = joint_targets(q, prev, q_ref, a, LIMITS, ActionConfig(joint_scale=0.2))
+    cfg = ActionConfig(joint_mode="current", joint_scale=0.2)
+    out = joint_targets(q, prev, q_ref, a, LIMITS, cfg)
     torch.testing.assert_close(out, torch.tensor([[0.7, 0.8]]))
     # a zero action puts the target on the joints: no torque is left to squeeze with
-    torch.testing.assert_close(joint_targets(q, prev, q_ref, 0 * a, LIMITS, ActionConfig()), q)
+    torch.testing.assert_close(joint_targets(q, prev, q_ref, 0 * a, LIMITS, cfg), q)
 
 
 def test_target_mode_integrates_within_the_lead_and_the_limits():
@@ -41,7 +42,8 @@ def test_closing_action_drives_engaged_joints_past_q_ref_in_every_mode():
     q_open, q_ref = torch.tensor([[0.0, 0.0]]), torch.tensor([[0.4, 1.0]])
     active = torch.tensor([[True, False]])
     q = torch.tensor([[0.3, 0.2]])
-    for cfg in (ActionConfig(joint_scale=0.2), ActionConfig(joint_mode="target", joint_scale=0.2),
+    for cfg in (ActionConfig(joint_mode="current", joint_scale=0.2),
+                ActionConfig(joint_mode="target", joint_scale=0.2),
                 ActionConfig(joint_mode="template", joint_residual=0.6)):  # fmt: skip
         a = closing_action(q, q, q_ref, q_open, active, cfg, overshoot=0.3)
         goal = joint_targets(q, q, q_ref, a, torch.tensor([[-3.0, 3.0]] * 2), cfg)

@@ -7,7 +7,7 @@ import torch
 
 from grit_cli.assets.objectset import load_object_set
 from grit_cli.hands import load_hand
-from grit_cli.task.config import ObservationConfig, TaskConfig
+from grit_cli.task.config import EpisodeConfig, ObservationConfig, TaskConfig
 from grit_cli.task.env import GraspEnv
 from grit_cli.taxonomy.templates import load_templates
 
@@ -23,6 +23,8 @@ def objects(tiny_ycb_set):
 
 
 def make_env(hand, objects, names="all", num_envs=4, cfg=None, seed=0):
+    # episodes run to their end unless a test asks for early_stop (these tests hold objects up by hand)
+    cfg = cfg or TaskConfig(episode=EpisodeConfig(early_stop=False))
     return GraspEnv(hand, load_templates(hand, names), objects, cfg=cfg, num_envs=num_envs, seed=seed)
 
 
@@ -111,7 +113,7 @@ def test_the_baselines_observations_carry_no_grasp_type(hand, objects):
 def test_preshaped_reset_starts_between_the_open_hand_and_the_template(hand, objects):
     from grit_cli.task.config import ResetConfig
 
-    cfg = TaskConfig(reset=ResetConfig(preshape=0.5))
+    cfg = TaskConfig(reset=ResetConfig(start="open", preshape=0.5))
     env = make_env(hand, objects, ["power_sphere", "tripod"], num_envs=2, cfg=cfg)
     force(env, tax=[0, 1], azimuth=[0.3, 0.3], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
     half = 0.5 * (env.q_open + env.cmd.q_ref)
@@ -263,7 +265,7 @@ def test_success_hold_between_steps_needs_the_next_whole_step(hand, objects):
     """success_hold 0.27 s with 0.05 s steps: 5 lifted steps (0.25 s) are too few, 6 are enough."""
     from grit_cli.task.config import EpisodeConfig
 
-    ep = EpisodeConfig(grasp_time=0.25, lift_time=0.25, hold_time=0.5, success_hold=0.27)
+    ep = EpisodeConfig(grasp_time=0.25, lift_time=0.25, hold_time=0.5, success_hold=0.27, early_stop=False)
     env = make_env(hand, objects[:1], ["power_sphere"], num_envs=2, cfg=TaskConfig(episode=ep))
     force(env, tax=[0, 0], azimuth=[0.0, math.pi], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
     lift_kinematically(env, [(2, 2 + 6), (2, 2 + 5)])
@@ -307,6 +309,7 @@ def test_pregrasp_start_is_inside_the_mimic_margins_and_only_for_a_told_policy(h
 
     cfg = TaskConfig(reset=ResetConfig(start="pregrasp"))
     env = make_env(hand, objects, ["power_sphere", "tripod"], num_envs=2, cfg=cfg)
+    assert TaskConfig().reset.start == "pregrasp"  # the default
     force(env, tax=[0, 1], azimuth=[0.3, 0.3], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
     err = (env.state.q - env.cmd.q_ref).abs()
     active = env.cmd.joint_active
@@ -314,7 +317,8 @@ def test_pregrasp_start_is_inside_the_mimic_margins_and_only_for_a_told_policy(h
     assert (err[active] <= cfg.reset.pregrasp_open + 1e-3).all() and (err[active] > 0.3).any()
     assert (R.alpha_mimic(env.state, env.cmd, cfg.reward) > 0.999).all()
     # the open hand's alpha_mimic for the tripod (resting fingers to curl) is far below
-    open_env = make_env(hand, objects, ["power_sphere", "tripod"], num_envs=2)
+    open_cfg = TaskConfig(reset=ResetConfig(start="open"))
+    open_env = make_env(hand, objects, ["power_sphere", "tripod"], num_envs=2, cfg=open_cfg)
     force(open_env, tax=[0, 1], azimuth=[0.3, 0.3], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
     assert R.alpha_mimic(open_env.state, open_env.cmd, cfg.reward)[1] < 0.5
     rdg_cfg = TaskConfig(reset=ResetConfig(start="pregrasp"), obs=ObservationConfig(kind="rdg"))

@@ -87,7 +87,7 @@ def ctx(action=None, prev=None) -> R.RewardContext:
     )
 
 
-CFG = RewardConfig()
+CFG = RewardConfig(hand_centre="palm", r_o_norm="sum")  # the paper's r_h and r_o
 
 
 def test_r_h():

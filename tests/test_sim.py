@@ -133,11 +133,17 @@ def test_cpu_and_warp_backends_agree(hand, objects):
     pytest.importorskip("mujoco_warp")
     import math
 
+    from grit_cli.sim.scene import PhysicsConfig
+    from grit_cli.task.config import ActionConfig, ResetConfig, TaskConfig
     from grit_cli.task.env import GraspEnv
 
     templates = load_templates(hand, ["tripod", "power_sphere"])
+    # Menagerie's gains and the paper's action law, which the tolerances below were measured with:
+    # kp x4 fingers pressing under random actions amplify the two solvers' rounding past them
+    cfg = TaskConfig(physics=PhysicsConfig(finger_kp_scale=1.0), action=ActionConfig(joint_mode="current"),
+                     reset=ResetConfig(start="open"))  # fmt: skip
     envs = [
-        GraspEnv(hand, templates, objects, num_envs=2, backend=b, device="cpu", seed=3)
+        GraspEnv(hand, templates, objects, cfg=cfg, num_envs=2, backend=b, device="cpu", seed=3)
         for b in ("cpu", "warp")
     ]
     for env in envs:

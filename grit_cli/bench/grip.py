@@ -111,7 +111,7 @@ def run_grip_bench(opts: GripBenchOptions) -> list[dict]:
     from grit_cli.hands import load_hand
     from grit_cli.sim.scene import build_scene
     from grit_cli.task.command import TemplateTable
-    from grit_cli.task.env import _joint_digits
+    from grit_cli.task.env import _joint_digits, start_pose
     from grit_cli.taxonomy.templates import load_templates
 
     hand = load_hand(opts.hand)
@@ -134,8 +134,7 @@ def run_grip_bench(opts: GripBenchOptions) -> list[dict]:
     table = TemplateTable.from_templates(
         templates, _joint_digits(hand, m, np.array(hand.link_digit)), np.array(hand.link_digit), "cpu"
     )
-    k = task.reset.preshape
-    q_start = (q_open + k * (table.q_ref.double() - q_open)).clamp(limits[:, 0], limits[:, 1])
+    q_start = start_pose(q_open.float(), table, limits.float(), task).double()
 
     # one model per (object, mass); worlds share them
     models, model_of = [], {}

@@ -57,10 +57,12 @@ class PhysicsConfig:
     njmax: int = 600
     """Constraint rows per world for the warp backend: same run, mean 97, p99 251, max 316 (elliptic
     cones: condim 4 object contacts take 4 rows each, plus joint limits and the wrist weld)."""
-    finger_kp_scale: float = 1.0
+    finger_kp_scale: float = 4.0
     """Multiplies the position gain kp of every finger actuator (the hand description's, Menagerie's for
     the Shadow Hand: kp 0.4-1.5); force ranges stay the hand's. With joint targets q + joint_scale * a,
-    the most torque a finger can press with is kp * joint_scale, so this sets the grip."""
+    the most torque a finger can press with is kp * joint_scale, so this sets the grip. Default 4: in
+    `grit bench grip` (BENCHMARKS.md) every power template then holds 1.13 kg and every 2-3 finger one
+    0.3 kg, with forces at (never past) the force ranges; at 1 some power templates hold only 0.3 kg."""
 
 
 @dataclasses.dataclass

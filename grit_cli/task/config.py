@@ -37,11 +37,12 @@ class EpisodeConfig:
     """Terminate when the object is this far below its resting height (off the table)."""
     max_object_xy: float = 0.3
     """Terminate when the object is pushed this far away on the table (m)."""
-    early_stop: bool = False
+    early_stop: bool = True
     """End an episode that can no longer succeed: no engaged link touches the object when the grasp
     phase ends (no link at all for the rdg and graspxl observations, which are not told the grasp
-    type), or the object is back below success_height with no contact once the lift is done (the
-    paper runs every episode to its end; chosen by measurement, BENCHMARKS.md)."""
+    type), or the object is back below success_height with no contact once the lift is done. The
+    paper runs every episode to its end; on by measurement, as part of the default bundle of
+    BENCHMARKS.md's learnability benchmark (its effect alone is not separated there)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -54,12 +55,15 @@ class ActionConfig:
     """Quaternion-delta scale: dquat = normalize((1, 0, 0, 0) + scale * a[3:7])."""
     joint_scale: float = 0.15
     """Radians of joint-target displacement per unit action per step."""
-    joint_mode: Literal["current", "target", "template"] = "current"
+    joint_mode: Literal["current", "target", "template"] = "target"
     """What the joint delta adds to: current, the joints now (the paper's qbar = q + dq: a zero action
     lets a finger go slack, so holding a grip takes a positive action every step); target, the previous
     target (qbar = qbar- + dq, kept within joint_lead of q: a zero action keeps squeezing); template,
     the commanded q_ref (qbar = q_ref + joint_residual * a: a zero action holds the template, and
-    exploration noise jitters around it instead of accumulating)."""
+    exploration noise jitters around it instead of accumulating). Default target: against current, the
+    only key that differs (learnability runs B2 vs B1, BENCHMARKS.md), it doubled success and r_o and
+    kept alpha_mimic higher at the same iteration; template kept alpha_mimic at 0.96 but learned to
+    lift more slowly (B3)."""
     joint_lead: float = 0.25
     """target mode: how far the joint target may lead the joints (rad); the grip's torque is kp times
     this at most (the force range caps it too)."""
@@ -85,11 +89,13 @@ class ResetConfig:
     preshape: float = 0.0
     """Start the fingers at q_open + preshape * (q_ref - q_open), within the joint limits: 0 the open
     hand, 1 the template."""
-    start: Literal["open", "pregrasp"] = "open"
-    """open: the fingers start as `preshape` says. pregrasp: the template's pre-grasp, digits the template
-    leaves out at q_ref and each joint of an engaged digit opened `pregrasp_open` from q_ref toward the
-    open hand, so alpha_mimic is 1 from the first step (the paper does not say how the hand starts).
-    Only observations that carry the grasp type start pre-shaped: rdg and graspxl start open."""
+    start: Literal["open", "pregrasp"] = "pregrasp"
+    """open: the fingers start as `preshape` says. pregrasp (default): the template's pre-grasp, digits
+    the template leaves out at q_ref and each joint of an engaged digit opened `pregrasp_open` from q_ref
+    toward the open hand, so alpha_mimic is 1 from the first step (the paper does not say how the hand
+    starts; the open hand starts 15 of the 30 types below alpha_mimic 0.015, where r_o gives no signal,
+    and learned 0.3 % against 1.7 % half-way shaped, BENCHMARKS.md runs 4, 5). Only observations that
+    carry the grasp type start pre-shaped: rdg and graspxl start open."""
     pregrasp_open: float = 0.4
     """How far each engaged joint starts from q_ref toward the open hand in the pregrasp start (rad);
     below reward.tau_act, so the start is inside the mimic margin."""
@@ -128,10 +134,11 @@ class RewardConfig:
     formulation: RewardName = "grit"
     gamma_r: float = 10.0
     """r_h: hand-centre proximity exp(-gamma_r ||x_rel||)."""
-    hand_centre: Literal["palm", "grasp"] = "palm"
+    hand_centre: Literal["palm", "grasp"] = "grasp"
     """The hand point of r_h's proximity term: palm, the palm pad (x_rel as observed); grasp, the
     template's grasp centre (the mean of its engaged pads p, in the hand frame), which is where the
-    object sits in a palm-free grasp such as a pinch."""
+    object sits in a palm-free grasp such as a pinch. Default grasp, as part of the measured default
+    bundle (BENCHMARKS.md; its effect alone is not separated)."""
     gamma_l: float = 20.0
     """r_h: link-wise object distance exp(-gamma_l ||d_link||)."""
     gamma_dir: float = 2.0
@@ -145,9 +152,10 @@ class RewardConfig:
     lambda_c: float = 1.0
     lambda_i: float = 0.5
     """r_o = sum_l b_l [lambda_d n.n_ref + lambda_c c + lambda_i f]."""
-    r_o_norm: Literal["sum", "mean"] = "sum"
+    r_o_norm: Literal["sum", "mean"] = "mean"
     """sum: the paper's r_o, which grows with the number of engaged links (2 to 15); mean: divided by
-    L+ = sum b like r_h's link term, so every template's r_o is on one scale."""
+    L+ = sum b like r_h's link term, so every template's r_o is on one scale. Default mean, as part of
+    the measured default bundle (BENCHMARKS.md; its effect alone is not separated)."""
     force_ref: float = 5.0
     """f in rewards is min(force / force_ref, 1) (N)."""
     gamma_ov: float = 1.0
