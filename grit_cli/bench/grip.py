@@ -1,11 +1,12 @@
 """`grit bench grip`: can each grasp template hold an object, with no learning involved?
 
-One world per (template, object, mass). The hand hangs palm-down in the air with its fingers at the
-environment's start pose; the object (its mass set to the world's) is held still at the template's
-grasp centre (the mean of the engaged pads at q_ref, in the hand frame), backed off along the palm
-normal until nothing touches it. A scripted controller closes the fingers through the environment's
-own action law (`task.control`: q_target = q + joint_scale * a, |a| <= 1, at the control rate): the
-joints of engaged digits are driven `overshoot` past q_ref, the others held at q_ref. Then the object
+One world per (template, object, mass, wrist orientation). The hand hangs in the air (palm down or
+sideways) with its fingers at the environment's start pose; the object (its mass set to the world's)
+is held still at the template's grasp centre (the mean of the engaged pads at q_ref, in the hand
+frame), backed off along the palm normal until nothing touches it. A scripted controller closes the
+fingers through the environment's own action law (`task.control.joint_targets`, in the configured
+joint mode, |a| <= 1, at the control rate): the joints of engaged digits are driven `overshoot` past
+q_ref, the others held at q_ref. Then the object
 is let go, the wrist target rises `lift_height` in `lift_time` as in the episode's lift, and holds
 still for `hold_time`. The object is held if at the end it is within `slip` of where the fingers closed
 on it, in the hand frame. Gravity does the pulling, so the heaviest mass held is the grip's capacity
@@ -73,7 +74,8 @@ def _yaw_quat(yaw: float) -> np.ndarray:
 
 
 def _object_pose(model, data, hand, scene, obj, p_centre: np.ndarray, q_start: np.ndarray, wq: np.ndarray):
-    """Object position and orientation at the grasp centre, backed off the palm until nothing touches."""
+    """The wrist position and the qpos with the object at the grasp centre, backed off the palm until
+    nothing touches it."""
     idx = scene.index
     wrist = np.array([0.0, 0.0, _WRIST_HEIGHT])
     R = _quat_to_mat(wq)
@@ -101,8 +103,8 @@ def _object_pose(model, data, hand, scene, obj, p_centre: np.ndarray, q_start: n
                 touching = True
                 break
         if not touching:
-            return wrist, pos, oq, data.qpos.copy()
-    return wrist, pos, oq, data.qpos.copy()
+            break
+    return wrist, data.qpos.copy()
 
 
 def run_grip_bench(opts: GripBenchOptions) -> list[dict]:
@@ -110,8 +112,7 @@ def run_grip_bench(opts: GripBenchOptions) -> list[dict]:
     from grit_cli.assets.objectset import load_object_set
     from grit_cli.hands import load_hand
     from grit_cli.sim.scene import build_scene
-    from grit_cli.task.command import TemplateTable
-    from grit_cli.task.env import _joint_digits, start_pose
+    from grit_cli.task.env import open_pose, start_pose, template_table
     from grit_cli.taxonomy.templates import load_templates
 
     hand = load_hand(opts.hand)
@@ -130,19 +131,17 @@ def run_grip_bench(opts: GripBenchOptions) -> list[dict]:
     ep, ac = task.episode, task.action
     nsub = round(ep.control_dt / task.physics.timestep)
     limits = torch.as_tensor(hand.q_limits(m), dtype=torch.float64)
-    q_open = limits.clamp(min=0.0)[:, 0].clamp(max=limits[:, 1])
-    table = TemplateTable.from_templates(
-        templates, _joint_digits(hand, m, np.array(hand.link_digit)), np.array(hand.link_digit), "cpu"
-    )
+    q_open = open_pose(limits)
+    table = template_table(hand, m, templates, "cpu")
     q_start = start_pose(q_open.float(), table, limits.float(), task).double()
 
     # one model per (object, mass); worlds share them
     models, model_of = [], {}
-    for i, _o in enumerate(objects):
-        base = object_model(m, scene.fields, i)
+    for i in range(len(objects)):
+        compiled = float(scene.fields["body_mass"][i, idx.object_body])
         for mass in opts.masses:
             mm = object_model(m, scene.fields, i)
-            s = mass / float(base.body_mass[idx.object_body])
+            s = mass / compiled
             # what mj_setConst would derive from a mass s times the compiled one (it can't run on a
             # per-object model: its geoms were compiled not to collide in the master)
             b = idx.object_body
@@ -173,7 +172,7 @@ def run_grip_bench(opts: GripBenchOptions) -> list[dict]:
     tax = torch.tensor([t for t, _i, _m, _o in worlds])
     R_hand = np.stack([_quat_to_mat(ORIENTATIONS[ori]) for *_x, ori in worlds])  # (W, 3, 3), held throughout
     for w, (t, i, _mass, ori) in enumerate(worlds):
-        wrist, _pos, _oq, qpos = starts[(t, i, ori)]
+        wrist, qpos = starts[(t, i, ori)]
         f["qpos"][w] = qpos
         f["qvel"][w] = 0.0
         f["mocap_pos"][w] = wrist

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from grit_cli.rl.metrics import read_metrics
+from grit_cli.rl.metrics import MetricsTable, read_metrics, window_means
 
 GROUPS = ("2-3", "4-5")
 # (title, overall column, per-group key, scale)
@@ -104,22 +104,18 @@ def benchmark_row(run: Path, window: int = 50) -> dict[str, float]:
         v = v[np.isfinite(v)]
         return float(v.mean()) if len(v) else math.nan
 
-    def group(g: str, key: str) -> float:
-        n, v = m.get(f"group/{g}/episodes"), m.get(f"group/{g}/{key}")
-        if n is None or v is None:
-            return math.nan
-        n, v = n[-window:], v[-window:]
-        ok = np.isfinite(v) & (n > 0)
-        return float((v[ok] * n[ok]).sum() / n[ok].sum()) if ok.any() else math.nan
+    groups = window_means(MetricsTable.read(run).rows, "group", window)
+    nan = dict.fromkeys(("success_rate", "lift_height", "alpha_mimic"), math.nan)
 
     row = {"iterations": int(m["iteration"][-1]) + 1, "env_steps": float(m["env_steps"][-1])}
     for k in ("success_rate", "lift_height", "precision", "mje", "episode_return"):
         row[k] = mean(f"train/{k}")
     row["alpha_mimic"] = mean("reward/alpha_mimic")
     for g in GROUPS:
-        row[f"success_{g}"] = group(g, "success_rate")
-        row[f"lift_{g}"] = group(g, "lift_height")
-        row[f"alpha_mimic_{g}"] = group(g, "alpha_mimic")
+        means = groups.get(g, nan)
+        row[f"success_{g}"] = means["success_rate"]
+        row[f"lift_{g}"] = means["lift_height"]
+        row[f"alpha_mimic_{g}"] = means["alpha_mimic"]
     return row
 
 

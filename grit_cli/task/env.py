@@ -137,9 +137,7 @@ class GraspEnv:
             "tab_adr": t(idx.table_sensor_adr, torch.long), "tab_link": t(idx.table_sensor_link, torch.long),
         }  # fmt: skip
         link_digit = np.array(hand.link_digit)
-        self.templates = TemplateTable.from_templates(
-            templates, _joint_digits(hand, m, link_digit), link_digit, dev
-        )
+        self.templates = template_table(hand, m, templates, dev)
         self.D, self.L = hand.D, hand.L
         self.num_actions = 7 + self.D
         self.q_limits = t(hand.q_limits(m))
@@ -162,9 +160,8 @@ class GraspEnv:
         oc = self.cfg.obs
         use_bps = oc.bps and oc.kind == "grit"  # the baselines' observations have no BPS
         self.basis = basis_points(oc.bps_points, oc.bps_radius).to(dev) if use_bps else None
-        # episodes start from the open hand (q = 0 clipped into the limits) or pre-shaped toward each
-        # template (reset.preshape): start joints and their qpos per taxonomy
-        self.q_open = self.q_limits.clamp(min=0.0)[:, 0].clamp(max=self.q_limits[:, 1])
+        # start joints and their qpos per taxonomy (ResetConfig: the pregrasp, or open / pre-shaped)
+        self.q_open = open_pose(self.q_limits)
         self.q_start = start_pose(self.q_open, self.templates, self.q_limits, self.cfg)
         d, starts = mujoco.MjData(m), []
         for q in self.q_start.cpu().numpy():
@@ -432,8 +429,7 @@ class GraspEnv:
         steps = self.episode_length_buf.float().clamp_min(1.0)
         per_episode = torch.stack((torch.ones_like(steps), values["success"], values["lift_height"],
                                    st["alpha_mimic"] / steps, st["r_o"] / steps))  # fmt: skip
-        ended = per_episode * done.float()
-        self.type_sums = torch.zeros_like(self.type_sums).index_add_(1, self.cmd.tax, ended)
+        self.type_sums.zero_().index_add_(1, self.cmd.tax, per_episode * done.float())
 
     def _episode_sums(self, done: torch.Tensor) -> dict[str, torch.Tensor]:
         """Sums and counts over the episodes that ended this step (the trainer averages them)."""
@@ -451,6 +447,17 @@ class GraspEnv:
         out["count_2_3"] = (d * small).sum()
         out["per_type"] = self.type_sums
         return out
+
+
+def template_table(hand: HandDescription, m: mujoco.MjModel, templates: Sequence, device) -> TemplateTable:
+    """The templates stacked as tensors, with the digit each of the hand's joints and links moves."""
+    link_digit = np.array(hand.link_digit)
+    return TemplateTable.from_templates(templates, _joint_digits(hand, m, link_digit), link_digit, device)
+
+
+def open_pose(limits: torch.Tensor) -> torch.Tensor:
+    """(D,) the open hand: q = 0 clipped into the joint limits."""
+    return limits.clamp(min=0.0)[:, 0].clamp(max=limits[:, 1])
 
 
 def start_pose(
