@@ -53,7 +53,10 @@ def wilson(k: float, n: int, z: float = 1.96) -> tuple[float, float]:
     den = 1 + z * z / n
     mid = (p + z * z / (2 * n)) / den
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return (max(0.0, mid - half), min(1.0, mid + half))
+    # exact at the edges: rounding would put the bound of 0 of n a hair above 0 (and above the rate)
+    lo = 0.0 if k <= 0 else max(0.0, mid - half)
+    hi = 1.0 if k >= n else min(1.0, mid + half)
+    return (lo, hi)
 
 
 def rates(t: Trials, mask: np.ndarray | None = None) -> Rates:

@@ -75,7 +75,7 @@ def category_bars(t: Trials, path: Path, label: str) -> Path:
         err = None
         if ci is not None:
             lo, hi = np.array([c[0] for c in ci]) * 100, np.array([c[1] for c in ci]) * 100
-            err = np.stack([v - lo, hi - v])
+            err = np.clip(np.stack([v - lo, hi - v]), 0.0, None)
         ax.bar(x + (k - (len(series) - 1) / 2) * width, v, width, yerr=err, capsize=3, label=name)
     for k, (name, v) in enumerate(paper.FIG4_OVERALL.items()):
         ax.plot(
