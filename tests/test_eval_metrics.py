@@ -130,7 +130,8 @@ def test_paper_numbers_as_transcribed():
 @pytest.mark.parametrize("n", [1, 6, 11, 21, 22, 30, 240])
 def test_wilson_interval_contains_the_rate_exactly_at_the_edges(n):
     # 0 of n once gave a lower bound a rounding error above 0, and the success plot's error bar
-    # (rate - lower) came out negative, which matplotlib refuses: grit eval crashed on a policy that never lifts
+    # (rate - lower) came out negative, which matplotlib refuses: grit eval crashed on a policy
+    # that never lifts
     assert M.wilson(0, n)[0] == 0.0
     assert M.wilson(n, n)[1] == 1.0
     for k in range(0, n + 1, max(1, n // 5)):
@@ -141,5 +142,6 @@ def test_wilson_interval_contains_the_rate_exactly_at_the_edges(n):
 def test_success_plot_of_a_policy_that_never_succeeds(tmp_path):
     from grit_cli.eval import plots
 
-    t = trials([(o, o, k, 0, NAN, NAN, 1) for o in range(3) for k in range(4) for _ in range(11)])  # 44 per category
+    # 44 trials per category, a count whose 0-of-n bound used to round above 0
+    t = trials([(o, o, k, 0, NAN, NAN, 1) for o in range(3) for k in range(4) for _ in range(11)])
     assert plots.category_bars(t, tmp_path / "bars.png", "none").stat().st_size > 0
