@@ -15,6 +15,7 @@ import datetime as _dt
 import hashlib
 import json
 import os
+import re
 import shutil
 import sys
 import uuid
@@ -217,8 +218,11 @@ def hash_artifact(path: str | os.PathLike) -> str:
 # ----------------------------------------------------------------------------- atomic writes
 
 
-def _tmp_name(final: Path) -> Path:
-    return final.with_name(f".{final.name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}")
+_TMP_RE = re.compile(r"^\.(?P<name>.+)\.(?P<tag>tmp|old)-(?P<pid>\d+)-[0-9a-f]{8}$")
+
+
+def _tmp_name(final: Path, tag: str = "tmp") -> Path:
+    return final.with_name(f".{final.name}.{tag}-{os.getpid()}-{uuid.uuid4().hex[:8]}")
 
 
 @contextlib.contextmanager
@@ -237,10 +241,47 @@ def atomic_path(final: str | os.PathLike) -> Iterator[Path]:
             tmp.unlink()
 
 
-@contextlib.contextmanager
-def atomic_dir(final: str | os.PathLike) -> Iterator[Path]:
-    """Yield a temporary folder beside `final`; swap it into place only if the block succeeds."""
+def _owned(folder: Path, owner: ArtifactKind | str) -> bool:
+    """Whether `folder` is an earlier output of the same kind (a manifest of that stage, or a marker file)."""
+    if isinstance(owner, str):
+        return (folder / owner).is_file()
+    try:
+        data = json.loads((folder / MANIFEST_NAME).read_text())
+    except (OSError, ValueError, UnicodeDecodeError):
+        return False
+    return isinstance(data, dict) and data.get("artifact") == owner.stage
+
+
+def check_replaceable(final: str | os.PathLike, owner: ArtifactKind | str, what: str | None = None) -> None:
+    """Refuse to write an output folder over a file or over a folder of something else.
+
+    A missing or empty folder is fine, and so is an earlier output of the same kind (`owner`: its
+    ArtifactKind, or the name of a file only that output holds)."""
     final = Path(final)
+    what = what or (owner.name if isinstance(owner, ArtifactKind) else "folder of this command")
+    if not final.exists() and not final.is_symlink():
+        return
+    if not final.is_dir():
+        raise GritError(
+            f"{final} is a file, not a folder: give a new folder (or an earlier {what}) to write to"
+        )
+    if any(final.iterdir()) and not _owned(final, owner):
+        raise GritError(
+            f"{final} holds files that are not an earlier {what}: refusing to replace them; "
+            "give a new or empty folder"
+        )
+
+
+@contextlib.contextmanager
+def atomic_dir(final: str | os.PathLike, owner: ArtifactKind | str | None = None) -> Iterator[Path]:
+    """Yield a temporary folder beside `final`; swap it into place only if the block succeeds.
+
+    With `owner`, `final` must be new, empty or an earlier output of that kind (check_replaceable),
+    checked before any work. The old folder is moved aside as `.NAME.old-PID-*` for the instant of the
+    swap; if the process dies in that instant, `clean_stale_tmp` puts it back."""
+    final = Path(final)
+    if owner is not None:
+        check_replaceable(final, owner)
     final.parent.mkdir(parents=True, exist_ok=True)
     tmp = _tmp_name(final)
     tmp.mkdir()
@@ -248,7 +289,7 @@ def atomic_dir(final: str | os.PathLike) -> Iterator[Path]:
         yield tmp
         old = None
         if final.exists():
-            old = _tmp_name(final)
+            old = _tmp_name(final, "old")
             os.replace(final, old)
         os.replace(tmp, final)
         if old is not None:
@@ -268,19 +309,24 @@ def write_json_atomic(path: str | os.PathLike, obj: Any) -> None:
 
 
 def clean_stale_tmp(folder: str | os.PathLike) -> int:
-    """Remove temporaries left by a killed process (their pid is gone); returns how many."""
+    """Remove temporaries left by a killed process (their pid is gone); returns how many.
+
+    An old folder moved aside by a swap that was killed before the new one took its place is put
+    back rather than removed."""
     n = 0
     folder = Path(folder)
     if not folder.is_dir():
         return 0
-    for p in folder.glob(".*.tmp-*"):
-        try:
-            pid = int(p.name.rsplit(".tmp-", 1)[1].split("-")[0])
-        except (IndexError, ValueError):
+    for p in sorted(folder.glob(".*.*-*")):
+        m = _TMP_RE.match(p.name)
+        if m is None or int(m["pid"]) == os.getpid() or _pid_alive(int(m["pid"])):
             continue
-        if pid != os.getpid() and not _pid_alive(pid):
+        final = folder / m["name"]
+        if m["tag"] == "old" and not final.exists():
+            os.replace(p, final)
+        else:
             shutil.rmtree(p, ignore_errors=True) if p.is_dir() else p.unlink(missing_ok=True)
-            n += 1
+        n += 1
     return n
 
 

@@ -120,3 +120,50 @@ def test_atomic_dir_replaces_existing(tmp_path):
         (d / "new.txt").write_text("x")
     assert sorted(p.name for p in (tmp_path / "set").iterdir()) == ["new.txt"]
     assert [p.name for p in tmp_path.iterdir()] == ["set"]
+
+
+def test_killed_swap_puts_the_old_artifact_back(tmp_path):
+    """A kill between the swap's two renames (old moved aside, new not yet in place) loses nothing:
+    the next run's cleanup moves the old folder back instead of deleting it as a stale temporary."""
+    _make_artifact(tmp_path / "set", {"v": 1})
+    dead = subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True
+    )
+    pid = int(dead.stdout)
+    os.replace(tmp_path / "set", tmp_path / f".set.old-{pid}-0123abcd")
+    (tmp_path / f".set.tmp-{pid}-4567cdef").mkdir()  # the new one, not swapped in
+    assert A.clean_stale_tmp(tmp_path) == 2
+    assert [p.name for p in tmp_path.iterdir()] == ["set"]
+    assert A.read_manifest(tmp_path / "set", A.ASSETS).config == {"v": 1}
+    # killed after the second rename: the new folder is in place, the old one is the stale copy
+    os.replace(tmp_path / "set", tmp_path / f".set.old-{pid}-89abcdef")
+    (tmp_path / "set").mkdir()
+    (tmp_path / "set" / "new.txt").write_text("x")
+    assert A.clean_stale_tmp(tmp_path) == 1
+    assert [p.name for p in tmp_path.iterdir()] == ["set"]
+    assert [p.name for p in (tmp_path / "set").iterdir()] == ["new.txt"]
+
+
+def test_output_folder_of_something_else_is_refused_and_kept(tmp_path):
+    other = tmp_path / "photos"
+    other.mkdir()
+    (other / "holiday.jpg").write_text("precious")
+    with pytest.raises(GritError, match="holds files that are not an earlier object set"):
+        with A.atomic_dir(other, A.ASSETS) as d:
+            (d / "objects.h5").write_text("new")
+    assert [p.name for p in tmp_path.iterdir()] == ["photos"]
+    assert (other / "holiday.jpg").read_text() == "precious"
+    f = tmp_path / "notes.txt"
+    f.write_text("keep")
+    with pytest.raises(GritError, match="is a file, not a folder"):
+        A.check_replaceable(f, A.EVAL)
+    assert f.read_text() == "keep" and sorted(p.name for p in tmp_path.iterdir()) == ["notes.txt", "photos"]
+    # a folder written by another stage is not ours either, however official it looks
+    _make_artifact(tmp_path / "run", {"v": 1})
+    with pytest.raises(GritError, match="not an earlier evaluation"):
+        A.check_replaceable(tmp_path / "run", A.EVAL)
+    # new, empty, or an earlier artifact of the same kind: fine
+    (tmp_path / "empty").mkdir()
+    for ok in (tmp_path / "new", tmp_path / "empty", tmp_path / "run"):
+        A.check_replaceable(ok, A.ASSETS)
+    A.check_replaceable(other, "holiday.jpg")

@@ -224,3 +224,24 @@ def test_missing_policy_or_object_set_is_one_sentence(home, at_home):
     ):
         with pytest.raises(GritError, match=msg):
             run_eval(opts(**bad))
+
+
+def test_out_never_replaces_a_folder_or_file_of_something_else(at_home, full_eval):
+    photos = at_home / "photos"
+    photos.mkdir(exist_ok=True)
+    (photos / "holiday.jpg").write_text("precious")
+    (at_home / "notes.txt").write_text("keep")
+    with pytest.raises(GritError, match="holds files that are not an earlier evaluation"):
+        run_eval(opts(out=photos, force=True))
+    with pytest.raises(GritError, match="is a file, not a folder"):
+        run_eval(opts(out=at_home / "notes.txt", force=True))
+    shards = [Path(run_eval(opts(shard=f"{i}/2"))["folder"]) for i in (0, 1)]
+    with pytest.raises(GritError, match="not an earlier evaluation"):
+        run_merge(shards, out=at_home / "runs" / "tiny")
+    assert [p.name for p in photos.iterdir()] == ["holiday.jpg"]
+    assert (at_home / "notes.txt").read_text() == "keep"
+    assert (at_home / "runs" / "tiny" / "config.json").exists()
+    assert not [p for p in at_home.iterdir() if ".tmp-" in p.name or ".old-" in p.name]
+    # an earlier evaluation is replaced as before
+    again = run_eval(opts(out=Path(full_eval["folder"]), force=True))
+    assert again["trials"] == full_eval["trials"]

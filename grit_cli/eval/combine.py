@@ -8,12 +8,22 @@ from pathlib import Path
 from typing import Any
 
 from grit_cli import console
-from grit_cli.artifacts import EVAL, atomic_dir, hash_artifact, read_manifest, sha256_json, write_manifest
+from grit_cli.artifacts import (
+    EVAL,
+    atomic_dir,
+    check_replaceable,
+    hash_artifact,
+    read_manifest,
+    sha256_json,
+    write_manifest,
+)
 from grit_cli.errors import GritError
 from grit_cli.eval import paper, report
 from grit_cli.eval.policies import label
 from grit_cli.eval.protocol import parse_shard
 from grit_cli.eval.trials import Trials, merge, read_trials, write_trials
+
+COMPARE_MARK = "compare.md"  # only a comparison folder holds it
 
 
 def _read_eval(folder: Path) -> tuple[Trials, dict[str, Any]]:
@@ -57,6 +67,7 @@ def run_merge(folders: Sequence[Path], out: Path | None = None, force: bool = Fa
         name = folders[0].name.rsplit("_shard-", 1)[0]
         out = folders[0].parent / name
     out = Path(out)
+    check_replaceable(out, EVAL)
     inputs = {str(f): hash_artifact(f) for f in folders}
     timing = _merged_timing(summaries)
     extra = {
@@ -65,7 +76,7 @@ def run_merge(folders: Sequence[Path], out: Path | None = None, force: bool = Fa
     }
     extra.update(folder=str(out), shard=None, timing=timing, videos=[], merged_from=[str(f) for f in folders])
     config = {"merge": sorted(str(f) for f in folders), "summary": sha256_json(extra["protocol"])}
-    with atomic_dir(out) as tmp:
+    with atomic_dir(out, EVAL) as tmp:
         write_trials(tmp / "trials.h5", merged)
         summary = report.summarize(merged, extra)
         summary["files"] = report.write_report(tmp, merged, summary, label(first.get("policy", {})))
@@ -128,6 +139,7 @@ def run_compare(
     """The comparison table and plots of several evaluations (GRIT, baselines, ablations) with the paper's."""
     if len(paths) < 1:
         raise GritError("grit eval --compare needs evaluation or run folders: grit eval --compare DIR...")
+    check_replaceable(out, COMPARE_MARK, "comparison (compare.md)")
     runs, rows = [], []
     for p in paths:
         folder = find_eval(Path(p), objects, mode_name)
@@ -148,6 +160,6 @@ def run_compare(
                 "finger_groups": s.get("finger_groups"),
             }
         )
-    with atomic_dir(out) as tmp:
+    with atomic_dir(out, COMPARE_MARK) as tmp:
         text = report.write_compare(tmp, runs)
     return {"folder": str(out), "runs": rows, "table": text}

@@ -20,6 +20,7 @@ from grit_cli.artifacts import (
     EVAL,
     EVAL_TRIALS,
     atomic_dir,
+    check_replaceable,
     clean_stale_tmp,
     hash_artifact,
     sha256_json,
@@ -260,6 +261,7 @@ def run_eval(opts: EvalOptions) -> dict[str, Any]:
     if opts.plan is not None:
         inputs[str(opts.plan)] = hash_artifact(opts.plan)
     clean_stale_tmp(out.parent)
+    check_replaceable(out, EVAL)
     if not opts.force and up_to_date(out, EVAL, config, inputs):
         summary = json.loads((out / "summary.json").read_text())
         console.log(f"eval: {out} is up to date (use --force to run it again)")
@@ -324,7 +326,7 @@ def run_eval(opts: EvalOptions) -> dict[str, Any]:
     }
     result = Trials(cols, names_lists, attrs)
     timing = _timing(res, build_s, backend, device, env)
-    with atomic_dir(out) as tmp:
+    with atomic_dir(out, EVAL) as tmp:
         write_trials(tmp / EVAL_TRIALS, result)
         videos = _videos(tmp, env, recorder, result, run_rows, opts.config.video) if recorder else []
         timing["wall_s"] = time.perf_counter() - t_start

@@ -19,6 +19,7 @@ from grit_cli.artifacts import (
     PLAN_JSON_SCHEMA,
     PLANS_FILE,
     atomic_dir,
+    check_replaceable,
     clean_stale_tmp,
     hash_artifact,
     up_to_date,
@@ -390,6 +391,7 @@ def run_plan(opts: PlanOptions, force: bool = False) -> PlanResult:
         console.log(f"{out} is up to date (same inputs and config): nothing to do (--force redoes it)")
         return PlanResult(out, load_plans(out), skipped=True)
     clean_stale_tmp(out.parent)
+    check_replaceable(out, PLAN)
 
     vlm = make_vlm(name, model, key, opts) if name != "offline" else None
     offline = OfflineBackend(table)
@@ -404,7 +406,7 @@ def run_plan(opts: PlanOptions, force: bool = False) -> PlanResult:
             if annotated:
                 images[annotated] = scene.annotated
             advance(1, f"{inp.name}: {plans[inp.name]['taxonomy']['name']}")
-    with atomic_dir(out) as tmp:
+    with atomic_dir(out, PLAN) as tmp:
         if len(plans) == 1 and (opts.images or opts.mesh is not None) and opts.mesh_dir is None:
             write_json_atomic(tmp / PLAN_FILE, next(iter(plans.values())))
         else:
