@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import math
 import tomllib
 import types
 import typing
@@ -102,16 +103,19 @@ def _coerce(value: Any, t: Any, key: str, where: str) -> Any:
             f = float(value)
         except (TypeError, ValueError):
             raise GritError(f"config key '{key}' in {where} must be an integer, not {value!r}") from None
-        if f != int(f):
+        if not math.isfinite(f) or f != int(f):
             raise GritError(f"config key '{key}' in {where} must be an integer, not {value!r}")
         return int(f)
     if t is float:
         if isinstance(value, bool):
             raise GritError(f"config key '{key}' in {where} must be a number, not {value!r}")
         try:
-            return float(value)
+            f = float(value)
         except (TypeError, ValueError):
             raise GritError(f"config key '{key}' in {where} must be a number, not {value!r}") from None
+        if not math.isfinite(f):
+            raise GritError(f"config key '{key}' in {where} must be a finite number, not {value!r}")
+        return f
     if t is str:
         return str(value)
     if t is Path:
@@ -119,10 +123,48 @@ def _coerce(value: Any, t: Any, key: str, where: str) -> Any:
     return value
 
 
+# Numeric config values are >= 0 unless their field says otherwise: most are counts, lengths,
+# durations, scales or coefficients, where a negative value (or NaN, rejected by _coerce) is a typo.
+def signed(default: Any) -> Any:
+    """A numeric field that may be negative (an angle, an offset)."""
+    return dataclasses.field(default=default, metadata={"min": None})
+
+
+def positive(default: Any) -> Any:
+    """A numeric field that must be > 0 (a period, a resolution, a learning rate, a count of one or more)."""
+    return dataclasses.field(default=default, metadata={"min": 0, "open": True})
+
+
+def at_least(default: Any, lo: float) -> Any:
+    """A numeric field that must be >= lo."""
+    return dataclasses.field(default=default, metadata={"min": lo})
+
+
+def _check_range(value: Any, f: dataclasses.Field, key: str, where: str) -> None:
+    lo, open_ = f.metadata.get("min", 0), f.metadata.get("open", False)
+    items = value if isinstance(value, tuple | list) else (value,)
+    for x in items:
+        if lo is None or isinstance(x, bool) or not isinstance(x, int | float):
+            continue
+        if x < lo or (open_ and x == lo):
+            bound = f"greater than {lo}" if open_ else (f"at least {lo}" if lo else "zero or more")
+            what = key if key.startswith("--") else f"config key '{key}' in {where}"
+            raise GritError(f"{what} must be {bound}, not {value!r}")
+
+
+def check_options(opts: Any) -> None:
+    """Check a command's options dataclass against its fields' ranges; errors name the flag (--num-envs)."""
+    for f in dataclasses.fields(opts):
+        v = getattr(opts, f.name)
+        if v is not None and not dataclasses.is_dataclass(v):
+            _check_range(v, f, "--" + f.name.replace("_", "-"), "the options")
+
+
 def _apply(cfg: T, data: Mapping[str, Any], where: str, prefix: str = "", root: type | None = None) -> T:
     root = root or type(cfg)
     hints = typing.get_type_hints(type(cfg))
-    names = {f.name for f in dataclasses.fields(cfg)}
+    fields = {f.name: f for f in dataclasses.fields(cfg)}
+    names = set(fields)
     changes = {}
     for k, v in data.items():
         full = f"{prefix}{k}"
@@ -135,6 +177,7 @@ def _apply(cfg: T, data: Mapping[str, Any], where: str, prefix: str = "", root: 
             changes[k] = _apply(getattr(cfg, k), v, where, f"{full}.", root)
         else:
             changes[k] = _coerce(v, t, full, where)
+            _check_range(changes[k], fields[k], full, where)
     return dataclasses.replace(cfg, **changes)
 
 

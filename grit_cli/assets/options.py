@@ -10,28 +10,30 @@ import dataclasses
 from pathlib import Path
 from typing import Literal
 
+from grit_cli.config import positive
+
 
 @dataclasses.dataclass(frozen=True)
 class CoacdOptions:
     """CoACD parameters (defaults chosen by measurement on the 30 YCB scans; see BENCHMARKS.md)."""
 
-    threshold: float = 0.08
+    threshold: float = positive(0.08)
     """Concavity threshold: lower gives more, tighter hulls and a slower run."""
-    max_convex_hull: int = 24
+    max_convex_hull: int = positive(24)
     """Upper bound on hulls per object after merging (-1: no bound)."""
-    resolution: int = 2000
+    resolution: int = positive(2000)
     """Surface samples CoACD uses to measure concavity."""
-    mcts_iterations: int = 60
+    mcts_iterations: int = positive(60)
     """Monte Carlo tree search iterations per cut."""
-    mcts_nodes: int = 15
+    mcts_nodes: int = positive(15)
     """Child nodes per search node."""
-    mcts_max_depth: int = 3
+    mcts_max_depth: int = positive(3)
     """Search depth (cuts looked ahead)."""
     merge: bool = True
     """Merge adjacent hulls while the concavity stays under the threshold."""
     pca: bool = False
     """Align cutting planes with the principal axes first."""
-    max_hull_vertices: int = 64
+    max_hull_vertices: int = positive(64)
     """At most this many vertices per hull (MuJoCo Warp collides small hulls much faster)."""
     seed: int = 0
     """Random seed of the tree search (same seed, same hulls)."""
@@ -41,7 +43,7 @@ class CoacdOptions:
 class GridOptions:
     """Closest-point grid around each object."""
 
-    resolution: int = 48
+    resolution: int = positive(48)
     """Nodes per axis (the same for every object of a set, so grids stack into one tensor)."""
     margin: float = 0.10
     """Meters the grid reaches beyond the object's largest extent, on every side."""
@@ -51,11 +53,11 @@ class GridOptions:
 class RemeshOptions:
     """How the watertight solid that CoACD cuts is made from the (possibly open) scan."""
 
-    resolution: int = 128
+    resolution: int = positive(128)
     """Signed-distance grid cells along the object's largest extent."""
     offset_cells: float = 0.6
     """Outward inflation in grid cells; 0.5 or more keeps walls thinner than a cell (scans of bowls)."""
-    target_faces: int = 2000
+    target_faces: int = positive(2000)
     """Faces after simplification: CoACD's run time grows with them."""
 
 
@@ -65,11 +67,11 @@ class ObjectOptions:
 
     units: str = "auto"
     """Units of meshes without a manifest entry: auto, m, cm or mm."""
-    density: float = 500.0
+    density: float = positive(500.0)
     """kg/m^3, for objects whose mass the manifest does not give."""
     friction: tuple[float, float, float] = (1.0, 0.005, 0.0001)
     """MuJoCo sliding, torsional and rolling friction of the object's geoms."""
-    surface_points: int = 2048
+    surface_points: int = positive(2048)
     """Surface samples (with normals) per object: the teacher's full object point cloud."""
     drop_test: bool = True
     """Simulate each object dropped onto a table for 2 s and record whether it comes to rest."""

@@ -23,6 +23,7 @@ from pathlib import Path
 import torch
 
 from grit_cli import console
+from grit_cli.config import positive
 from grit_cli.sim.backend import WRITE_FIELDS
 
 
@@ -34,8 +35,8 @@ class EnvBenchOptions:
     backend: str = "warp"
     """warp (MuJoCo Warp) or cpu (mujoco.batch)."""
     device: str = "cuda:0"
-    num_envs: tuple[int, ...] = (1024, 4096, 16384)
-    steps: int = 50
+    num_envs: tuple[int, ...] = positive((1024, 4096, 16384))
+    steps: int = positive(50)
     """Timed environment steps per world count."""
     warmup: int = 5
     profile: Path | None = None

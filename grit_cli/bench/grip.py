@@ -24,6 +24,7 @@ import numpy as np
 import torch
 
 from grit_cli import console
+from grit_cli.config import positive
 from grit_cli.sim.backend import object_model
 from grit_cli.task.config import TaskConfig
 from grit_cli.task.control import closing_action, joint_targets
@@ -46,9 +47,9 @@ class GripBenchOptions:
     """Objects of the set to use (all when empty)."""
     hand: str = "shadow_hand"
     taxonomy: str | tuple[str, ...] = "all"
-    masses: tuple[float, ...] = (0.05, 0.1, 0.2, 0.3, 0.5, 0.75, 1.13, 1.5, 2.0)
+    masses: tuple[float, ...] = positive((0.05, 0.1, 0.2, 0.3, 0.5, 0.75, 1.13, 1.5, 2.0))
     """Object masses tried (kg); inertia scales with the mass."""
-    close_time: float = 1.5
+    close_time: float = positive(1.5)
     lift_time: float = 1.0
     lift_height: float = 0.12
     hold_time: float = 3.0

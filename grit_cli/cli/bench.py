@@ -80,7 +80,7 @@ def register(app: typer.Typer) -> None:
         """
         from grit_cli.artifacts import write_json_atomic
         from grit_cli.bench.grip import ORIENTATIONS, GripBenchOptions, run_grip_bench, summarize, table
-        from grit_cli.config import resolve
+        from grit_cli.config import check_options, resolve
         from grit_cli.task.config import TaskConfig
 
         setup(quiet, json_output, debug)
@@ -98,6 +98,7 @@ def register(app: typer.Typer) -> None:
         task = resolve(TaskConfig, overrides=set_ or ())
         opts = GripBenchOptions(objects=objects, only=tuple(only or ()), taxonomy=tax, masses=mass,
                                 orientations=oris, task=task)  # fmt: skip
+        check_options(opts)
         rows = run_grip_bench(opts)
         summary = summarize(rows)
         if out:

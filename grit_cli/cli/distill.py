@@ -9,7 +9,7 @@ import typer
 
 from grit_cli import console
 from grit_cli.cli.common import ConfigFile, Debug, Force, Json, Quiet, Set, setup
-from grit_cli.config import field_help
+from grit_cli.config import check_options, field_help
 from grit_cli.errors import GritError
 from grit_cli.rl.student_config import DistillOptions
 
@@ -95,6 +95,7 @@ def register(app: typer.Typer) -> None:
             rl_iterations=rl_iterations, seed=seed, device=device, backend=backend, name=name or "",
             out_dir=out, resume=resume, force=force, config_file=config, overrides=tuple(set_ or []),
         )  # fmt: skip
+        check_options(opts)
         summary = run_distill(opts)
         console.result(summary, format_summary(summary))
         if summary.get("status") == "interrupted":

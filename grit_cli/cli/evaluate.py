@@ -9,7 +9,7 @@ import typer
 
 from grit_cli import console
 from grit_cli.cli.common import ConfigFile, Debug, Force, Json, Quiet, Set, setup
-from grit_cli.config import resolve
+from grit_cli.config import check_options, resolve
 from grit_cli.errors import GritError
 
 
@@ -191,6 +191,7 @@ def register(app: typer.Typer) -> None:
             force=force,
             config=cfg,
         )
+        check_options(opts)
         from grit_cli.eval.run import run_eval
 
         s = run_eval(opts)

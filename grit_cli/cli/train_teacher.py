@@ -10,7 +10,7 @@ import typer
 
 from grit_cli import console
 from grit_cli.cli.common import ConfigFile, Debug, Force, Json, Quiet, Set, setup
-from grit_cli.config import field_help
+from grit_cli.config import check_options, field_help
 from grit_cli.errors import GritError
 from grit_cli.rl.config import TrainTeacherOptions
 from grit_cli.task.config import OBSERVATIONS, REWARDS
@@ -144,11 +144,16 @@ def register(app: typer.Typer) -> None:
         if time_limit is not None:
             overrides.append(f"run.time_limit_s={parse_duration(time_limit)}")
         tax = tuple(t.strip() for item in taxonomy or [] for t in item.split(",") if t.strip()) or None
+        if taxonomy and tax is None:
+            raise GritError(
+                f"--taxonomy {','.join(taxonomy)!r} names no grasp type: give all, names, slugs or Feix ids"
+            )
         opts = TrainTeacherOptions(
             taxonomy=tax, objects=objects, split=split, hand=hand, templates=templates, num_envs=num_envs,
             seed=seed, iterations=iterations, device=device, backend=backend, name=name or "", out_dir=out,
             resume=resume, force=force, config_file=config, overrides=(*(set_ or []), *overrides),
         )  # fmt: skip
+        check_options(opts)
         summary = run_train_teacher(opts)
         if not distributed.from_env().is_main:
             return

@@ -23,6 +23,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 import torch
 
+from grit_cli.config import positive, signed
 from grit_cli.eval.policies import reset_policy
 from grit_cli.eval.trials import empty_columns
 from grit_cli.task.env import EPISODE_KEYS
@@ -32,21 +33,21 @@ from grit_cli.task.env import EPISODE_KEYS
 class ProtocolConfig:
     """How many trials, from where; what the environment randomizes is the run's task config."""
 
-    directions: int = 8
+    directions: int = positive(8)
     """Approach directions around the object, 360/directions degrees apart (the paper: 8, 45 degrees)."""
-    trials: int = 30
+    trials: int = positive(30)
     """Trials per direction, each from a randomized initial wrist position (the paper: 30)."""
     elevation_deg: float = 30.0
     """Approach elevation above the table plane, the same for every trial (degrees)."""
-    object_yaw_deg: float = 0.0
+    object_yaw_deg: float = signed(0.0)
     """Object yaw about the table normal, the same for every trial: the object pose is fixed."""
     seed: int = 0
     """Seed of the environment generator (initial wrist positions) and of the trial order; shard i adds i."""
     warmup_steps: int = 2
     """Environment steps before the protocol starts (compilation, graph capture), discarded and untimed."""
-    max_envs_cpu: int = 32
+    max_envs_cpu: int = positive(32)
     """Most worlds on the cpu backend when --num-envs is not given."""
-    max_envs_gpu: int = 16384
+    max_envs_gpu: int = positive(16384)
     """Most worlds on the warp backend when --num-envs is not given."""
 
 

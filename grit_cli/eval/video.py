@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from grit_cli.config import positive
 from grit_cli.errors import GritError
 
 
@@ -24,8 +25,8 @@ from grit_cli.errors import GritError
 class VideoConfig:
     """Rendering of --video trials."""
 
-    width: int = 640
-    height: int = 480
+    width: int = positive(640)
+    height: int = positive(480)
     camera: str = "overview"
     """A camera of the scene (the scene defines 'overview', looking at the object from the front right)."""
     fps: float = 0.0

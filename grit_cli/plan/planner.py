@@ -26,7 +26,7 @@ from grit_cli.artifacts import (
     write_json_atomic,
     write_manifest,
 )
-from grit_cli.config import to_dict
+from grit_cli.config import positive, to_dict
 from grit_cli.errors import GritError, WorkFailed
 from grit_cli.plan import inputs as plan_inputs
 from grit_cli.plan.backends import DEFAULT_MODELS, BackendError, Redactor, find_key
@@ -49,7 +49,7 @@ class PlanOptions:
     <stem>.camera.json are used when present."""
     depth: Path | None = None
     """Depth image of a single --image: .npy in meters, or a 16-bit PNG scaled by depth_scale."""
-    depth_scale: float = 0.001
+    depth_scale: float = positive(0.001)
     """Meters per unit of an integer depth image (0.001: millimeters)."""
     camera: Path | None = None
     """Camera JSON: fx, fy, cx, cy (or K), optionally world_to_camera or camera_to_world (4x4,
@@ -86,13 +86,13 @@ class PlanOptions:
     ~/.config/grit/keys.toml."""
     fallback: Literal["none", "offline"] = "none"
     """What to do when the VLM gives no valid answer after all attempts: fail, or plan offline."""
-    attempts: int = 3
+    attempts: int = positive(3)
     """VLM calls per input before giving up (timeouts, rate limits, malformed or refused answers)."""
     backoff_s: float = 2.0
     """Wait before the second attempt; doubles after each failure (a Retry-After header wins)."""
     max_backoff_s: float = 30.0
     """Longest wait between attempts."""
-    timeout_s: float = 60.0
+    timeout_s: float = positive(60.0)
     """Timeout of one VLM request, seconds."""
     temperature: float | None = None
     """Sampling temperature of the VLM (default: the server's)."""
@@ -101,15 +101,15 @@ class PlanOptions:
     success_table: Path | None = None
     """Category x taxonomy success table (from grit eval --taxonomy all; JSON or CSV); default: the
     paper's Table I."""
-    azimuths: int = 8
+    azimuths: int = positive(8)
     """Candidate approach directions around the object (360°/n apart), per elevation."""
     elevations_deg: tuple[float, ...] = (45.0,)
     """Elevations of the side candidates above the table, degrees."""
     top_rolls_deg: tuple[float, ...] = (0.0, 90.0)
     """Rolls of the top-down candidates about the approach, degrees (empty: no top-down candidate)."""
-    standoff_m: float = 0.12
+    standoff_m: float = positive(0.12)
     """Distance from the object centre at which candidate axes are drawn (at least half the object + 4 cm)."""
-    axis_length_m: float = 0.05
+    axis_length_m: float = positive(0.05)
     """Length of the drawn candidate axes, meters."""
     out: Path | None = None
     """Output folder (default: plans/<first image or set name>)."""

@@ -12,7 +12,7 @@ import dataclasses
 from pathlib import Path
 from typing import Any, Literal
 
-from grit_cli.config import _apply, to_dict
+from grit_cli.config import _apply, positive, to_dict
 from grit_cli.task.config import TaskConfig
 
 RSL_RL_VERSION = "5.5.1"  # the config keys below are those of rsl-rl-lib 5.x
@@ -22,14 +22,14 @@ RSL_RL_VERSION = "5.5.1"  # the config keys below are those of rsl-rl-lib 5.x
 class NetworkConfig:
     """Actor and critic: rsl-rl MLPModels over the "policy" and "critic" observation groups."""
 
-    actor_hidden_dims: tuple[int, ...] = (512, 256, 128)
-    critic_hidden_dims: tuple[int, ...] = (512, 256, 128)
+    actor_hidden_dims: tuple[int, ...] = positive((512, 256, 128))
+    critic_hidden_dims: tuple[int, ...] = positive((512, 256, 128))
     activation: str = "elu"
     obs_normalization: bool = True
     """Running mean/std normalization of the inputs (saved in checkpoints, restored on resume)."""
     obs_clip: float = 5.0
     """Clip normalized inputs to +-this (0: rsl-rl's MLPModel unchanged); see grit_cli/rl/models.py."""
-    init_std: float = 0.5
+    init_std: float = positive(0.5)
     """Initial action noise std; actions are clipped to [-1, 1], so 1.0 saturates a third of them."""
     std_type: Literal["scalar", "log"] = "log"
     """Parameterize the learned std directly or as its log (log keeps it positive)."""
@@ -39,21 +39,21 @@ class NetworkConfig:
 class PPOConfig:
     """rsl-rl PPO hyperparameters."""
 
-    num_steps_per_env: int = 32
+    num_steps_per_env: int = positive(32)
     """Rollout length per world and iteration (an episode is 130 steps)."""
-    num_learning_epochs: int = 5
-    num_mini_batches: int = 4
+    num_learning_epochs: int = positive(5)
+    num_mini_batches: int = positive(4)
     clip_param: float = 0.2
     gamma: float = 0.99
     lam: float = 0.95
     """GAE lambda."""
     value_loss_coef: float = 1.0
     entropy_coef: float = 0.003
-    learning_rate: float = 5e-4
+    learning_rate: float = positive(5e-4)
     schedule: Literal["adaptive", "fixed"] = "adaptive"
     """adaptive: rsl-rl scales the learning rate to keep the policy KL near desired_kl."""
-    desired_kl: float = 0.01
-    max_grad_norm: float = 1.0
+    desired_kl: float = positive(0.01)
+    max_grad_norm: float = positive(1.0)
     use_clipped_value_loss: bool = True
     normalize_advantage_per_mini_batch: bool = False
 
@@ -62,7 +62,7 @@ class PPOConfig:
 class RunConfig:
     """Checkpoints, logging and stopping."""
 
-    save_interval: int = 100
+    save_interval: int = positive(100)
     """Save a checkpoint every this many iterations (and always at the end or on Ctrl-C)."""
     keep_checkpoints: int = 5
     """Periodic checkpoints kept besides the latest (older ones are deleted; 0 keeps only the latest)."""
@@ -108,11 +108,11 @@ class TrainTeacherOptions:
     """Hand description (default shadow_hand)."""
     templates: Path | None = None
     """Folder of the grasp templates (default taxonomies/<hand>/)."""
-    num_envs: int | None = None
+    num_envs: int | None = positive(None)
     """Simulated worlds in all (default 4096 on a GPU, 16 on the CPU), split evenly over torchrun ranks."""
     seed: int | None = None
     """Seed of the network initialization and of the episodes (rank r uses seed + 1009 r)."""
-    iterations: int = 1500
+    iterations: int = positive(1500)
     """PPO iterations to run in this invocation (a resumed run continues its iteration count)."""
     device: str = "auto"
     """cuda, cuda:N, cpu or auto (cuda when available); under torchrun each rank uses cuda:LOCAL_RANK."""

@@ -14,6 +14,7 @@ import dataclasses
 from pathlib import Path
 from typing import Literal
 
+from grit_cli.config import at_least, positive
 from grit_cli.eval.protocol import ProtocolConfig
 from grit_cli.rl.config import PPOConfig, RunConfig
 from grit_cli.task.student import StudentObsConfig
@@ -23,12 +24,12 @@ from grit_cli.task.student import StudentObsConfig
 class StudentNetworkConfig:
     """The student actor (grit_cli.rl.student_model.StudentModel); the critic is the teacher's."""
 
-    actor_hidden_dims: tuple[int, ...] = (512, 256, 128)
+    actor_hidden_dims: tuple[int, ...] = positive((512, 256, 128))
     activation: str = "elu"
-    rnn_hidden_dim: int = 128
+    rnn_hidden_dim: int = positive(128)
     """LSTM width of the history encoder."""
-    rnn_num_layers: int = 1
-    recon_hidden_dims: tuple[int, ...] = (128,)
+    rnn_num_layers: int = positive(1)
+    recon_hidden_dims: tuple[int, ...] = positive((128,))
     """Hidden layers of the head that reconstructs (c, f) from the LSTM state."""
     obs_normalization: bool = True
     init_std: float = 0.0
@@ -41,9 +42,9 @@ class StudentNetworkConfig:
 class BCConfig:
     """The DAgger phase: the student's rollouts labelled by the teacher."""
 
-    learning_rate: float = 5e-4
-    num_learning_epochs: int = 2
-    num_mini_batches: int = 4
+    learning_rate: float = positive(5e-4)
+    num_learning_epochs: int = positive(2)
+    num_mini_batches: int = positive(4)
     action_coef: float = 1.0
     """Weight of MSE(student mean, teacher action)."""
     recon_coef: float = 1.0
@@ -53,7 +54,7 @@ class BCConfig:
     teacher_mix: float = 0.5
     """DAgger's beta: the share of steps the teacher's action is executed, falling linearly to 0 by the
     end of the phase (the last iterations run the student alone)."""
-    max_grad_norm: float = 1.0
+    max_grad_norm: float = positive(1.0)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -63,9 +64,9 @@ class RLConfig:
     action_coef: float = 0.1
     """Weight of the imitation term, times (1 - rho) (RDG: 0.1)."""
     recon_coef: float = 1.0
-    rho_iterations: int = 200
+    rho_iterations: int = positive(200)
     """rho = min(i / rho_iterations, 1) over the PPO iterations i = 1, 2, ..."""
-    aux_mini_batches: int = 4
+    aux_mini_batches: int = positive(4)
     """Mini-batches of the auxiliary step after each PPO update (one epoch)."""
 
 
@@ -100,11 +101,11 @@ class DistillOptions:
     """Object set to distill on (default: the teacher's training objects and split)."""
     split: Literal["train", "test", "all"] | None = None
     """Which objects of --objects (default train; with the teacher's set, the teacher's split)."""
-    num_envs: int | None = None
+    num_envs: int | None = positive(None)
     """Simulated worlds (default 4096 on a GPU, 16 on the CPU)."""
-    bc_iterations: int | None = None
+    bc_iterations: int | None = positive(None)
     """DAgger iterations in all (default 300); a resumed run may raise it."""
-    rl_iterations: int | None = None
+    rl_iterations: int | None = at_least(None, 0)
     """PPO iterations in all, after DAgger (default 700); a resumed run may raise it."""
     seed: int | None = None
     """Seed of the network initialization, the episodes and the camera (default 0)."""

@@ -17,6 +17,7 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 
+from grit_cli.config import positive
 from grit_cli.hands.description import ROOT_JOINT, WRIST_SITE, WRIST_TARGET, HandDescription
 from grit_cli.sim.backend import per_object_fields
 
@@ -32,32 +33,32 @@ _REDUCE_NETFORCE = 3
 class PhysicsConfig:
     """Physics and contact settings of the scene."""
 
-    timestep: float = 0.005
+    timestep: float = positive(0.005)
     """Physics step in seconds; the wrist weld's 10 ms time constant needs <= 5 ms."""
     integrator: str = "implicitfast"
     """implicitfast: stable with the position actuators' damping at this step size."""
     cone: str = "elliptic"
     """Elliptic friction cones: no pyramid-facet anisotropy in pinch grasps."""
-    impratio: float = 1.0
+    impratio: float = positive(1.0)
     """Friction-to-normal impedance ratio. Measured with random actions on YCB objects (32 worlds x 260
     steps, CPU backend): impratio 10 blew up 2.5 worlds per 1000 steps (light objects spun up between the
     fingers and the table), impratio 1 none (pyramidal cones with impratio 1: none either)."""
-    solver_iterations: int = 20
+    solver_iterations: int = positive(20)
     """Newton solver cap. Measured on the warp backend (CPU device, YCB objects, random actions): mean 4.6,
     p99 9, max 14 iterations to MuJoCo's tolerance, so 20 rarely binds."""
-    ls_iterations: int = 10
-    object_condim: int = 4
+    ls_iterations: int = positive(10)
+    object_condim: int = positive(4)
     """Object contacts with torsional friction, so a two-finger pinch resists spinning about its axis."""
     object_friction: tuple[float, float, float] = (1.0, 0.01, 0.0001)
     table_friction: tuple[float, float, float] = (0.8, 0.005, 0.0001)
-    nconmax: int = 96
+    nconmax: int = positive(96)
     """Contacts per world for the warp backend (overflow is detected and the world reset). Measured
     with the example teacher grasping the 6 YCB objects of docs/examples (36 worlds x 260 steps, C
     MuJoCo): mean 17, p99 55, max 73 contacts per world."""
-    njmax: int = 600
+    njmax: int = positive(600)
     """Constraint rows per world for the warp backend: same run, mean 97, p99 251, max 316 (elliptic
     cones: condim 4 object contacts take 4 rows each, plus joint limits and the wrist weld)."""
-    finger_kp_scale: float = 4.0
+    finger_kp_scale: float = positive(4.0)
     """Multiplies the position gain kp of every finger actuator (the hand description's, Menagerie's for
     the Shadow Hand: kp 0.4-1.5); force ranges stay the hand's. With joint targets q + joint_scale * a,
     the most torque a finger can press with is kp * joint_scale, so this sets the grip. Default 4: in

@@ -9,6 +9,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Literal, get_args
 
+from grit_cli.config import positive
 from grit_cli.sim.scene import PhysicsConfig
 
 RewardName = Literal["grit", "naive-sum", "rdg", "graspxl"]
@@ -22,10 +23,10 @@ class EpisodeConfig:
     """Phases: approach and grasp (the policy moves wrist and fingers), then lift (the wrist target rises
     from where the grasp left it; the policy moves only the fingers), then hold."""
 
-    control_dt: float = 0.05
+    control_dt: float = positive(0.05)
     """Policy period in seconds (20 Hz; physics substeps = control_dt / timestep)."""
-    grasp_time: float = 2.5
-    lift_time: float = 1.0
+    grasp_time: float = positive(2.5)
+    lift_time: float = positive(1.0)
     hold_time: float = 3.0
     lift_height: float = 0.12
     """How far the wrist target rises during the lift phase (m)."""
@@ -49,7 +50,7 @@ class EpisodeConfig:
 class ActionConfig:
     """a = [dw (3 position + 4 quaternion), dq (D)], each component in [-1, 1], scaled here."""
 
-    wrist_pos_scale: float = 0.02
+    wrist_pos_scale: float = positive(0.02)
     """Metres of wrist-target displacement per unit action per step."""
     wrist_rot_scale: float = 0.1
     """Quaternion-delta scale: dquat = normalize((1, 0, 0, 0) + scale * a[3:7])."""
@@ -117,10 +118,10 @@ class ObservationConfig:
     d_hand: bool = True
     d_table: bool = True
     bps: bool = True
-    bps_points: int = 128
-    bps_radius: float = 0.15
+    bps_points: int = positive(128)
+    bps_radius: float = positive(0.15)
     """Basis points uniform in a ball of this radius centred on the palm (m)."""
-    force_scale: float = 5.0
+    force_scale: float = positive(5.0)
     """Contact forces are observed as log1p(f / force_scale)."""
     phase: bool = False
     """Append the episode phase to the actor's observation (grit only): the grasp phase's elapsed
@@ -156,7 +157,7 @@ class RewardConfig:
     """sum: the paper's r_o, which grows with the number of engaged links (2 to 15); mean: divided by
     L+ = sum b like r_h's link term, so every template's r_o is on one scale. Default mean, as part of
     the measured default bundle (BENCHMARKS.md; its effect alone is not separated)."""
-    force_ref: float = 5.0
+    force_ref: float = positive(5.0)
     """f in rewards is min(force / force_ref, 1) (N)."""
     gamma_ov: float = 1.0
     eta_o: float = 0.1
@@ -197,5 +198,5 @@ class TaskConfig:
     reset: ResetConfig = dataclasses.field(default_factory=ResetConfig)
     obs: ObservationConfig = dataclasses.field(default_factory=ObservationConfig)
     reward: RewardConfig = dataclasses.field(default_factory=RewardConfig)
-    max_qvel: float = 200.0
+    max_qvel: float = positive(200.0)
     """A world whose velocities exceed this (or turn NaN) has exploded: it is reset and counted."""

@@ -27,6 +27,7 @@ from typing import Literal
 import numpy as np
 import torch
 
+from grit_cli.config import positive, signed
 from grit_cli.task.geometry import basis_points, quat_apply, quat_apply_inverse, quat_from_axis_angle
 from grit_cli.task.observations import grasp_command
 
@@ -35,9 +36,9 @@ from grit_cli.task.observations import grasp_command
 class CameraConfig:
     """The scene's depth camera and its imperfections; defaults model a RealSense-class sensor at 0.65 m."""
 
-    distance: float = 0.65
+    distance: float = positive(0.65)
     """Nominal distance from the camera to the table centre (m)."""
-    azimuth_deg: float = -45.0
+    azimuth_deg: float = signed(-45.0)
     elevation_deg: float = 35.0
     """Nominal viewing direction: azimuth about the table normal, elevation above the table plane."""
     distance_range: float = 0.05
@@ -45,14 +46,14 @@ class CameraConfig:
     elevation_range_deg: float = 10.0
     look_at_range: float = 0.03
     """Per-episode pose randomization: uniform +- these around the nominal pose and look-at point."""
-    fov_deg: float = 58.0
+    fov_deg: float = positive(58.0)
     """Full field of view of the sensor; points outside the cone are not seen."""
-    rays: int = 20
+    rays: int = positive(20)
     """Rays per side of the pixel grid over the object's region of interest (a detector's crop)."""
-    roi_margin: float = 1.05
+    roi_margin: float = positive(1.05)
     """The crop covers the silhouette of the object's bounding sphere times this."""
-    min_range: float = 0.15
-    max_range: float = 2.0
+    min_range: float = positive(0.15)
+    max_range: float = positive(2.0)
     """Depth range of the sensor (m)."""
     depth_noise: tuple[float, float, float] = (0.0012, 0.0019, 0.4)
     """Axial noise sigma(z) = a + b (z - z0)^2 (m), Nguyen et al. 2012's Kinect model: (a, b, z0)."""
@@ -71,7 +72,7 @@ class CameraConfig:
     update: Literal["every_step", "at_reset"] = "every_step"
     """every_step: a new view each control step; at_reset: only the episode's first view (the paper's
     limitation: the policy relies on the initial visual observation)."""
-    min_points: int = 8
+    min_points: int = positive(8)
     """With fewer visible object points than this, the previous cloud is kept (the hand hides the object)."""
 
 
@@ -79,9 +80,9 @@ class CameraConfig:
 class StudentObsConfig:
     """The student's observation: partial point cloud features, proprioception, o_g and a history window."""
 
-    points: int = 200
+    points: int = positive(200)
     """n: points in the partial cloud (resampled from the visible hits)."""
-    history: int = 10
+    history: int = positive(10)
     """k: past steps of (q, qbar- - q, a-) the LSTM encoder reads."""
     bps: bool = True
     """Wrist-centred BPS distances to the partial cloud (the teacher's basis points)."""
