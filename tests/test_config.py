@@ -122,3 +122,71 @@ def test_default_run_names_tell_the_baseline_variants_apart():
     }
     assert len(names) == 6
     assert name(formulation="grit") == "teacher_ycb_all_grit_s0"
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        ("run.keep_checkpoints=-1", "'run.keep_checkpoints' in --set must be zero or more, not -1"),
+        ("ppo.learning_rate=nan", "'ppo.learning_rate' in --set must be a finite number"),
+        ("ppo.learning_rate=inf", "must be a finite number"),
+        ("ppo.learning_rate=0", "'ppo.learning_rate' in --set must be greater than 0"),
+        ("ppo.num_steps_per_env=nan", "must be an integer, not nan"),
+        ("task.physics.timestep=0", "must be greater than 0"),
+        ("network.actor_hidden_dims=[256,0]", "must be greater than 0"),
+        ("task.reward.gamma_m=-5", "must be zero or more"),
+    ],
+)
+def test_every_teacher_key_rejects_nonsense_numbers(override, message):
+    from grit_cli.rl.config import TeacherConfig
+
+    with pytest.raises(GritError, match=message.replace("[", r"\[")):
+        resolve(TeacherConfig, overrides=[override])
+
+
+def test_signed_keys_take_negative_values_and_defaults_pass_their_own_checks():
+    from grit_cli.config import check_options
+    from grit_cli.eval.protocol import ProtocolConfig
+    from grit_cli.eval.run import EvalConfig
+    from grit_cli.rl.config import TeacherConfig, TrainTeacherOptions
+    from grit_cli.rl.student_config import DistillConfig, DistillOptions
+
+    assert resolve(ProtocolConfig, overrides=["object_yaw_deg=-30"]).object_yaw_deg == -30.0
+    for cls in (TeacherConfig, DistillConfig, EvalConfig):
+        every = [f"{k}={_toml(v)}" for k, v in _flat(to_dict(cls())).items() if v is not None]
+        assert resolve(cls, overrides=every) == cls()  # every default passes its own check
+    check_options(TrainTeacherOptions())
+    with pytest.raises(GritError, match="--num-envs must be greater than 0, not 0"):
+        check_options(TrainTeacherOptions(num_envs=0))
+    with pytest.raises(GritError, match="--bc-iterations must be greater than 0"):
+        check_options(DistillOptions(bc_iterations=0))
+
+
+def _flat(d, prefix=""):
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def _toml(v):
+    import json
+
+    return json.dumps(v) if not isinstance(v, bool) else str(v).lower()
+
+
+def test_cli_options_and_overrides_fail_in_one_sentence(tmp_path):
+    from tests.conftest import run_grit
+
+    for args, message in (
+        (["--num-envs", "0"], "--num-envs must be greater than 0, not 0"),
+        (["--taxonomy", ","], "names no grasp type"),
+        (["--set", "run.keep_checkpoints=-1"], "must be zero or more"),
+    ):
+        r = run_grit("train-teacher", "--objects", "nowhere", "--device", "cpu", *args, cwd=tmp_path)
+        assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr, r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1
+        assert not (tmp_path / "runs").exists()
