@@ -3,7 +3,25 @@
 from __future__ import annotations
 
 import os
+import re
 from pathlib import Path
+
+from grit_cli.errors import GritError
+
+MAX_NAME = 100
+_BAD = re.compile(r"[/\\\x00-\x1f]")
+
+
+def check_name(name: str, what: str) -> str:
+    """A name that becomes one path component (object, grasp, run, object set), returned unchanged;
+    else one sentence on what is wrong (empty, hidden, '..', a separator, a control character, too long)."""
+    if not name or not name.strip():
+        raise GritError(f"{what} name is empty: give a name of letters, digits, '-' or '_'")
+    if name.startswith(".") or _BAD.search(name) or name != name.strip():
+        raise GritError(f"{what} name {name!r} is not a plain file name (no leading '.', no '/' or '\\')")
+    if len(name) > MAX_NAME:
+        raise GritError(f"{what} name '{name[:40]}...' is {len(name)} characters long: keep it to {MAX_NAME}")
+    return name
 
 
 def home() -> Path:

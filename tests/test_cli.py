@@ -2,7 +2,10 @@
 
 import json
 
+import pytest
 from conftest import run_grit
+
+from grit_cli.errors import GritError
 
 STAGES = ("assets", "templates", "train-teacher", "distill", "eval", "plan", "bench", "info")
 
@@ -27,3 +30,29 @@ def test_bad_usage_exits_2_without_traceback():
     r = run_grit("no-such-stage")
     assert r.returncode == 2
     assert "Traceback" not in r.stderr and "No such command" in r.stderr
+
+
+@pytest.mark.parametrize("name", ["../escaped", "a/b", ".hidden", "", "x" * 101])
+def test_names_that_would_escape_or_hide_are_refused(name):
+    from grit_cli.paths import check_name
+
+    with pytest.raises(GritError, match="run name"):
+        check_name(name, "run")
+
+
+def test_object_key_and_run_name_never_leave_their_folder(tmp_path):
+    src = tmp_path / "meshes"
+    src.mkdir()
+    (src / "cube.obj").write_text(
+        "v 0 0 0\nv 0.05 0 0\nv 0 0.05 0\nv 0 0 0.05\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n"
+    )
+    (src / "manifest.json").write_text(
+        json.dumps({"objects": [{"file": "cube.obj", "key": "../../escaped"}]})
+    )
+    r = run_grit("assets", "--from", str(src), "--name", "mine", "-q", cwd=tmp_path)
+    assert r.returncode == 2 and "object name '../../escaped'" in r.stderr and "Traceback" not in r.stderr
+    assert not list(tmp_path.rglob("escaped*"))
+    assert not (tmp_path / "objects" / "mine").exists()  # a failed first build leaves no empty set folder
+    r = run_grit("train-teacher", "--objects", "mine", "--name", "../../out", "--device", "cpu", cwd=tmp_path)
+    assert r.returncode == 2 and "run name '../../out'" in r.stderr, r.stderr
+    assert not (tmp_path / "runs").exists() and not (tmp_path.parent / "out").exists()

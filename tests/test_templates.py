@@ -193,6 +193,13 @@ def test_custom_grasp_is_validated_added_and_loadable(hand, tmp_path):
     r = run_grit("templates", "--out", str(out), "--add", str(bad))
     assert r.returncode == 2 and "FFJ0 = 9.0000 is outside" in r.stderr and "Traceback" not in r.stderr
     assert not (out / "shadow_hand" / "bad_hook.json").exists()
+    # names that would become a hidden file or a path too long for the file system
+    before = sorted(p.name for p in (out / "shadow_hand").iterdir())
+    for name, message in (("!!!", "grasp name is empty"), ("x" * 300, "300 characters long")):
+        bad.write_text(good.read_text().replace("Mug Handle Hook", name))
+        r = run_grit("templates", "--out", str(out), "--add", str(bad))
+        assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert sorted(p.name for p in (out / "shadow_hand").iterdir()) == before
 
 
 def test_contact_sheet_renders_engaged_links_and_names(hand, templates, tmp_path):

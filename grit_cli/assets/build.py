@@ -13,6 +13,7 @@ import concurrent.futures as cf
 import dataclasses
 import multiprocessing
 import os
+import shutil
 import time
 from pathlib import Path
 
@@ -179,8 +180,19 @@ def run_assets(opts: AssetsOptions) -> dict:
     default = {"builtin": "builtin", "ycb": "ycb", "objaverse": "robocasa"}.get(opts.source)
     if opts.source == "dir" and opts.from_dir is not None:
         default = Path(opts.from_dir).resolve().name
-    name = opts.name or default or "objects"
+    name = paths.check_name(opts.name or default or "objects", "object set")
     set_dir = root / name
+    created = not set_dir.exists()
+    try:
+        return _build_set(opts, name, set_dir, t0)
+    except BaseException:
+        # a failed first build leaves no empty objects/<name>/ behind (built objects' cache stays)
+        if created and set_dir.is_dir() and not any(p.is_file() for p in set_dir.rglob("*")):
+            shutil.rmtree(set_dir, ignore_errors=True)
+        raise
+
+
+def _build_set(opts: AssetsOptions, name: str, set_dir: Path, t0: float) -> dict:
     set_dir.mkdir(parents=True, exist_ok=True)
     clean_stale_tmp(set_dir)
     sources, missing = resolve_sources(opts, set_dir)

@@ -22,6 +22,7 @@ from pathlib import Path
 from grit_cli.artifacts import sha256_file
 from grit_cli.assets.mesh import MESH_SUFFIXES
 from grit_cli.errors import GritError
+from grit_cli.paths import check_name
 
 UNCATEGORIZED = "uncategorized"
 # Inside a per-object folder, the first match wins (YCB ships several resolutions).
@@ -102,7 +103,9 @@ def scan_folder(folder: str | Path) -> tuple[list[ObjectSource], list[Missing]]:
             if not rel:
                 continue
             target = folder / rel  # an absolute "file" stays absolute
-            key = str(e.get("key") or (target.name if target.is_dir() else Path(rel).stem))
+            key = check_name(
+                str(e.get("key") or (target.name if target.is_dir() else Path(rel).stem)), "object"
+            )
             if target.is_file():
                 found[key] = target
             elif target.is_dir() and (mesh := find_mesh(target)) is not None:

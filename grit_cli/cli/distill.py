@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from grit_cli import console
+from grit_cli import console, paths
 from grit_cli.cli.common import ConfigFile, Debug, Force, Json, Quiet, Set, setup
 from grit_cli.config import check_options, field_help
 from grit_cli.errors import GritError
@@ -96,6 +96,8 @@ def register(app: typer.Typer) -> None:
             out_dir=out, resume=resume, force=force, config_file=config, overrides=tuple(set_ or []),
         )  # fmt: skip
         check_options(opts)
+        if name:
+            paths.check_name(name, "run")
         summary = run_distill(opts)
         console.result(summary, format_summary(summary))
         if summary.get("status") == "interrupted":

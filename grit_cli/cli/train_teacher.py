@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from grit_cli import console
+from grit_cli import console, paths
 from grit_cli.cli.common import ConfigFile, Debug, Force, Json, Quiet, Set, setup
 from grit_cli.config import check_options, field_help
 from grit_cli.errors import GritError
@@ -154,6 +154,8 @@ def register(app: typer.Typer) -> None:
             resume=resume, force=force, config_file=config, overrides=(*(set_ or []), *overrides),
         )  # fmt: skip
         check_options(opts)
+        if name:
+            paths.check_name(name, "run")
         summary = run_train_teacher(opts)
         if not distributed.from_env().is_main:
             return

@@ -22,7 +22,7 @@ from typing import Any
 
 import torch
 
-from grit_cli import console
+from grit_cli import console, paths
 from grit_cli.artifacts import STUDENT, TEACHER, hash_artifact, read_manifest, up_to_date
 from grit_cli.config import _apply, resolve, to_dict
 from grit_cli.errors import GritError
@@ -157,7 +157,11 @@ def _target(opts: DistillOptions, options: dict, cfg: DistillConfig, inputs: dic
     """('resume' | 'new' | 'skip', run folder); nothing is created yet."""
     if opts.resume is not None:
         return "resume", open_student_run(opts.resume)
-    name = opts.name or f"student_{Path(options['teacher']).name}_s{options['seed']}"
+    name = (
+        paths.check_name(opts.name, "run")
+        if opts.name
+        else f"student_{Path(options['teacher']).name}_s{options['seed']}"
+    )
     run = StudentRunDir(resolve_run_path(name, opts.out_dir))
     if not run.path.exists():
         return "new", run

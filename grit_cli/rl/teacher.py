@@ -21,7 +21,7 @@ from typing import Any
 
 import torch
 
-from grit_cli import console
+from grit_cli import console, paths
 from grit_cli.artifacts import TEACHER, hash_artifact, sha256_json, up_to_date
 from grit_cli.config import resolve, to_dict
 from grit_cli.errors import GritError
@@ -128,7 +128,7 @@ def _prepare_run(opts: TrainTeacherOptions, options: dict, cfg: TeacherConfig, i
     """Rank 0's decision about the run folder: ('train', path) or ('skip', path)."""
     if opts.resume is not None:
         return "train", str(open_run(opts.resume, need_checkpoint=True).path)
-    name = opts.name or default_name(options, cfg)
+    name = paths.check_name(opts.name, "run") if opts.name else default_name(options, cfg)
     run = RunDir(resolve_run_path(name, opts.out_dir))
     if run.path.exists() and not (run.config_path.exists() or run.manifest_path.exists()):
         if any(run.path.iterdir()):

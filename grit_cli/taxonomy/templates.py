@@ -163,7 +163,7 @@ def _metadata(d: GraspDefinition, where: str) -> dict[str, Any]:
     missing = [k for k, v in {"name": name, **fields}.items() if v is None]
     if missing:
         raise GritError(f"{where}: needs {', '.join(missing)} (or based_on, a Feix id to take them from)")
-    slug = slugify(name)
+    slug = paths.check_name(slugify(name), f"{where}: grasp")
     if custom and slug in feix.BY_SLUG:
         raise GritError(f"{where}: '{name}' is a Feix type's name; give the custom grasp its own name")
     return {"feix_id": d.feix_id, "name": name, "slug": slug, "custom": custom, **fields}
