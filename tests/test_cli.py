@@ -56,3 +56,20 @@ def test_object_key_and_run_name_never_leave_their_folder(tmp_path):
     r = run_grit("train-teacher", "--objects", "mine", "--name", "../../out", "--device", "cpu", cwd=tmp_path)
     assert r.returncode == 2 and "run name '../../out'" in r.stderr, r.stderr
     assert not (tmp_path / "runs").exists() and not (tmp_path.parent / "out").exists()
+
+
+def test_manifest_values_of_the_wrong_kind_are_one_sentence(tmp_path):
+    src = tmp_path / "meshes"
+    src.mkdir()
+    (src / "cube.obj").write_text(
+        "v 0 0 0\nv 0.05 0 0\nv 0 0.05 0\nv 0 0 0.05\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n"
+    )
+    for entry, message in (
+        ({"mass_kg": "heavy"}, "cube's mass_kg must be kilograms (0-100), not 'heavy'"),
+        ({"mass_kg": float("nan")}, "mass_kg must be kilograms"),
+        ({"units": "furlongs"}, "units must be m, cm, mm or auto"),
+    ):
+        (src / "manifest.json").write_text(json.dumps({"objects": [{"file": "cube.obj", **entry}]}))
+        r = run_grit("assets", "--from", str(src), "--name", "mine", "-q", cwd=tmp_path)
+        assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert not (tmp_path / "objects").exists() or not any((tmp_path / "objects").iterdir())

@@ -185,3 +185,18 @@ def test_default_pose_looks_at_the_object_from_above():
     uv, z = cam.project(np.zeros((1, 3)))
     np.testing.assert_allclose(uv[0], [CX, CY], atol=1e-9)
     assert cam.center_world[2] > 0.3 and cam.center_world[0] < 0  # above the table, on the -x side
+
+
+def test_intrinsics_that_are_not_numbers_are_one_sentence(tmp_path):
+    import json
+
+    from grit_cli.errors import GritError
+    from grit_cli.plan.camera import check_intrinsics, load_camera_file
+
+    for bad in (("a", 1, 2, 3), (float("nan"), 500, 320, 240)):
+        with pytest.raises(GritError, match="intrinsics"):
+            check_intrinsics(bad, "--intrinsics")
+    f = tmp_path / "cam.json"
+    f.write_text(json.dumps({"fx": "wide", "fy": 500, "cx": 320, "cy": 240}))
+    with pytest.raises(GritError, match="must be numbers in pixels"):
+        load_camera_file(f)

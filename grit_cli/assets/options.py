@@ -65,7 +65,7 @@ class RemeshOptions:
 class ObjectOptions:
     """Everything that changes an object's asset (and so its cache key)."""
 
-    units: str = "auto"
+    units: Literal["auto", "m", "cm", "mm"] = "auto"
     """Units of meshes without a manifest entry: auto, m, cm or mm."""
     density: float = positive(500.0)
     """kg/m^3, for objects whose mass the manifest does not give."""

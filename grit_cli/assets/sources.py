@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from pathlib import Path
 
 from grit_cli.artifacts import sha256_file
@@ -119,15 +120,27 @@ def scan_folder(folder: str | Path) -> tuple[list[ObjectSource], list[Missing]]:
     sources = []
     for name, path in sorted(found.items()):
         e = meta.get(name, {})
-        mass = e.get("mass_kg", e.get("mass"))
+        where = f"{folder / 'manifest.json'}: {name}'s"
+        given = e.get("mass_kg", e.get("mass"))
+        mass = None
+        if given is not None:
+            try:
+                mass = float(given)
+            except (TypeError, ValueError):
+                mass = math.nan
+            if not (math.isfinite(mass) and 0 < mass < 100):
+                raise GritError(f"{where} mass_kg must be kilograms (0-100), not {given!r}")
+        units = e.get("units")
+        if units is not None and units not in ("auto", "m", "cm", "mm"):
+            raise GritError(f"{where} units must be m, cm, mm or auto, not {units!r}")
         sources.append(
             ObjectSource(
                 name=name,
                 path=path,
                 category=str(e.get("category") or UNCATEGORIZED),
                 label=str(e.get("name", "")),
-                mass=float(mass) if mass is not None else None,
-                units=e.get("units"),
+                mass=mass,
+                units=units,
                 split=e.get("split"),
                 source_hash=sha256_file(path),
             )

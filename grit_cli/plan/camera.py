@@ -197,23 +197,31 @@ def load_camera_file(path: Path) -> tuple[tuple[float, ...], np.ndarray | None]:
     data = _read_json(path)
     if not isinstance(data, dict):
         raise GritError(f"{path} must be a JSON object with fx, fy, cx, cy (and optionally world_to_camera)")
-    if "K" in data:
-        K = np.asarray(data["K"], dtype=float)
-        if K.shape != (3, 3):
-            raise GritError(f"{path}: 'K' must be a 3x3 matrix")
-        intr = (K[0, 0], K[1, 1], K[0, 2], K[1, 2])
-    else:
-        missing = [k for k in ("fx", "fy", "cx", "cy") if k not in data]
-        if missing:
-            raise GritError(f"{path} lacks {', '.join(missing)}: give fx, fy, cx, cy in pixels (or K)")
-        intr = tuple(float(data[k]) for k in ("fx", "fy", "cx", "cy"))
+    try:
+        if "K" in data:
+            K = np.asarray(data["K"], dtype=float)
+            if K.shape != (3, 3):
+                raise GritError(f"{path}: 'K' must be a 3x3 matrix")
+            intr = (K[0, 0], K[1, 1], K[0, 2], K[1, 2])
+        else:
+            missing = [k for k in ("fx", "fy", "cx", "cy") if k not in data]
+            if missing:
+                raise GritError(f"{path} lacks {', '.join(missing)}: give fx, fy, cx, cy in pixels (or K)")
+            intr = tuple(float(data[k]) for k in ("fx", "fy", "cx", "cy"))
+    except (TypeError, ValueError):
+        raise GritError(f"{path}: fx, fy, cx, cy (or K) must be numbers in pixels") from None
     return check_intrinsics(intr, str(path)), _pose_from_json(data, str(path), required=False)
 
 
 def check_intrinsics(intr, where: str) -> tuple[float, ...]:
     if len(intr) != 4:
         raise GritError(f"{where}: intrinsics are 4 numbers fx,fy,cx,cy (pixels); got {len(intr)}")
-    fx, fy, cx, cy = (float(x) for x in intr)
+    try:
+        fx, fy, cx, cy = (float(x) for x in intr)
+    except (TypeError, ValueError):
+        raise GritError(f"{where}: intrinsics fx, fy, cx, cy must be numbers (pixels)") from None
+    if not all(np.isfinite((fx, fy, cx, cy))):
+        raise GritError(f"{where}: intrinsics must be finite numbers; got {fx}, {fy}, {cx}, {cy}")
     if not (fx > 0 and fy > 0):
         raise GritError(f"{where}: focal lengths fx, fy must be positive pixels; got {fx}, {fy}")
     return fx, fy, cx, cy

@@ -16,6 +16,9 @@ from grit_cli.config import _apply, positive, to_dict
 from grit_cli.task.config import TaskConfig
 
 RSL_RL_VERSION = "5.5.1"  # the config keys below are those of rsl-rl-lib 5.x
+# rsl_rl.utils.resolve_nn_activation's names
+Activation = Literal["elu", "selu", "relu", "crelu", "lrelu", "tanh", "sigmoid", "softplus", "gelu", "swish",
+                     "mish", "identity"]  # fmt: skip
 
 
 @dataclasses.dataclass(frozen=True)
@@ -24,7 +27,7 @@ class NetworkConfig:
 
     actor_hidden_dims: tuple[int, ...] = positive((512, 256, 128))
     critic_hidden_dims: tuple[int, ...] = positive((512, 256, 128))
-    activation: str = "elu"
+    activation: Activation = "elu"
     obs_normalization: bool = True
     """Running mean/std normalization of the inputs (saved in checkpoints, restored on resume)."""
     obs_clip: float = 5.0

@@ -16,7 +16,7 @@ from typing import Literal
 
 from grit_cli.config import at_least, positive
 from grit_cli.eval.protocol import ProtocolConfig
-from grit_cli.rl.config import PPOConfig, RunConfig
+from grit_cli.rl.config import Activation, PPOConfig, RunConfig
 from grit_cli.task.student import StudentObsConfig
 
 
@@ -25,7 +25,7 @@ class StudentNetworkConfig:
     """The student actor (grit_cli.rl.student_model.StudentModel); the critic is the teacher's."""
 
     actor_hidden_dims: tuple[int, ...] = positive((512, 256, 128))
-    activation: str = "elu"
+    activation: Activation = "elu"
     rnn_hidden_dim: int = positive(128)
     """LSTM width of the history encoder."""
     rnn_num_layers: int = positive(1)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
+from typing import Literal
 
 import mujoco
 import numpy as np
@@ -35,9 +36,9 @@ class PhysicsConfig:
 
     timestep: float = positive(0.005)
     """Physics step in seconds; the wrist weld's 10 ms time constant needs <= 5 ms."""
-    integrator: str = "implicitfast"
+    integrator: Literal["euler", "implicitfast"] = "implicitfast"
     """implicitfast: stable with the position actuators' damping at this step size."""
-    cone: str = "elliptic"
+    cone: Literal["pyramidal", "elliptic"] = "elliptic"
     """Elliptic friction cones: no pyramid-facet anisotropy in pinch grasps."""
     impratio: float = positive(1.0)
     """Friction-to-normal impedance ratio. Measured with random actions on YCB objects (32 worlds x 260
