@@ -44,7 +44,7 @@ class FakeVLM:
                 r = fake.script[min(len(fake.requests), len(fake.script)) - 1]
                 if r.get("delay"):
                     threading.Event().wait(r["delay"])
-                data = json.dumps(r["body"]).encode()
+                data = r["raw"] if "raw" in r else json.dumps(r["body"]).encode()
                 try:
                     self.send_response(r.get("status", 200))
                     self.send_header("content-type", "application/json")
@@ -195,6 +195,13 @@ BAD_ANSWERS = {
     "excluded_type": (good(20, 0), "not in the allowed set"),  # Writing Tripod: not one of GRIT's 30
     "unknown_type": (good(99, 0), "not in the allowed set"),
     "bad_candidate": (good(14, 57), "not one of 0..9"),
+    "nan_candidate": ('{"taxonomy_id": 14, "candidate": NaN, "rationale": ""}', "holds NaN"),
+    "infinite_type": ('{"taxonomy_id": Infinity, "candidate": 0, "rationale": ""}', "holds Infinity"),
+    "overflowing_candidate": (
+        '{"taxonomy_id": 14, "candidate": 1e400, "rationale": ""}',
+        "not an integer index",
+    ),
+    "overflowing_type": ('{"taxonomy_id": 1e400, "candidate": 0, "rationale": ""}', "not in the allowed set"),
 }
 
 
@@ -371,3 +378,21 @@ def test_cli_failure_is_one_sentence_and_exit_1(vlm, scene_png, tmp_path):
     assert r.returncode == 1
     assert "Traceback" not in r.stderr and "--fallback offline" in r.stderr
     assert not out.exists()
+
+
+@pytest.mark.parametrize("backend", ["gemini", "openai"])
+def test_a_reply_that_is_not_json_is_retried_and_can_fall_back(backend, vlm, keys, scene_png, tmp_path):
+    """A 200 whose body is not the API's JSON (a proxy's error page) is a retryable failure, never a crash."""
+    _key_env(backend, keys)
+    page = {"raw": b"<html><body>502 Bad Gateway</body></html>"}
+    vlm.script = [page, answer(backend, good(11, 0))]
+    plan = load_plans(run_plan(_opts(backend, vlm, scene_png, tmp_path)).out)["scene"]
+    assert plan["taxonomy"]["id"] == 11 and plan["attempts"] == 2
+    vlm.script, vlm.requests = [page], []
+    with pytest.raises(WorkFailed, match="after 2 attempts .last: the server.s reply is not a"):
+        run_plan(_opts(backend, vlm, scene_png, tmp_path / "b"))
+    assert len(vlm.requests) == 2 and not (tmp_path / "b" / "out").exists()
+    plan = load_plans(run_plan(_opts(backend, vlm, scene_png, tmp_path / "c", fallback="offline")).out)[
+        "scene"
+    ]
+    assert plan["backend"] == "offline" and plan["fallback"]["from"] == backend

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import re
 from collections.abc import Sequence
 
@@ -34,6 +35,10 @@ class Answer:
 _FENCE = re.compile(r"^```(?:json)?\s*(.*?)\s*```$", re.DOTALL)
 
 
+def _no_constant(name: str):
+    raise ValueError(f"the answer holds {name}, which is not a number JSON allows")
+
+
 def parse_answer(raw: str | None, allowed: Sequence[FeixType], n_candidates: int) -> Answer:
     """Validate a raw answer text against the allowed types and the number of candidates."""
     if raw is None or not raw.strip():
@@ -43,12 +48,14 @@ def parse_answer(raw: str | None, allowed: Sequence[FeixType], n_candidates: int
     if m:
         text = m.group(1)
     try:
-        data = json.loads(text)
+        data = json.loads(text, parse_constant=_no_constant)
     except json.JSONDecodeError as e:
         snippet = text[:80].replace("\n", " ")
         raise AnswerInvalid(
             "malformed", f"the answer is not JSON ({e.msg} at {e.pos}): {snippet!r}"
         ) from None
+    except ValueError as e:
+        raise AnswerInvalid("malformed", str(e)) from None
     if not isinstance(data, dict):
         raise AnswerInvalid("malformed", f"the answer is JSON {type(data).__name__}, not an object")
     missing = [k for k in ("taxonomy_id", "candidate") if k not in data]
@@ -58,7 +65,8 @@ def parse_answer(raw: str | None, allowed: Sequence[FeixType], n_candidates: int
     cand = data["candidate"]
     if isinstance(cand, str) and cand.strip().isdigit():
         cand = int(cand.strip())
-    if isinstance(cand, bool) or not isinstance(cand, int | float) or cand != int(cand):
+    bad = isinstance(cand, bool) or not isinstance(cand, int | float) or not math.isfinite(cand)
+    if bad or cand != int(cand):
         raise AnswerInvalid("bad_candidate", f"candidate {cand!r} is not an integer index")
     cand = int(cand)
     if not 0 <= cand < n_candidates:
@@ -74,7 +82,9 @@ def _taxonomy(value, allowed: Sequence[FeixType]) -> FeixType:
     t = None
     if isinstance(value, bool):
         pass
-    elif isinstance(value, int) or (isinstance(value, float) and value == int(value)):
+    elif isinstance(value, int) or (
+        isinstance(value, float) and math.isfinite(value) and value == int(value)
+    ):
         t = next((a for a in allowed if a.id == int(value)), None)
     elif isinstance(value, str):
         v = value.strip()

@@ -24,7 +24,9 @@ class BackendError(Exception):
 
     def __init__(self, kind: str, message: str, retryable: bool, retry_after: float | None = None):
         super().__init__(message)
-        self.kind = kind  # rate_limit, timeout, connection, server, auth, not_found, bad_request
+        self.kind = (
+            kind  # rate_limit, timeout, connection, server, auth, not_found, bad_request, bad_response
+        )
         self.message = message
         self.retryable = retryable
         self.retry_after = retry_after

@@ -57,6 +57,10 @@ class GeminiBackend:
             raise status_error(
                 e.code, str(e.message or e.status or ""), retry_after_seconds(headers)
             ) from None
+        except ValueError as e:  # a 200 whose body is not JSON (a proxy's error page)
+            raise BackendError(
+                "bad_response", f"the server's reply is not a Gemini response ({e})", True
+            ) from None
         except Exception as e:  # transport errors come from httpx or its fork httpx2
             err = _transport_error(e)
             if err is None:

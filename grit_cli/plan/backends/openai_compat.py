@@ -65,6 +65,12 @@ class OpenAICompatBackend:
         except openai.APIStatusError as e:
             msg = _message(e)
             raise status_error(e.status_code, msg, retry_after_seconds(e.response.headers)) from None
+        except (openai.APIResponseValidationError, ValueError) as e:
+            raise BackendError(
+                "bad_response", f"the server's reply is not a chat completion ({e})", True
+            ) from None
+        if not isinstance(getattr(r, "choices", None), list):
+            raise BackendError("bad_response", "the server's reply is not a chat completion", True)
         if not r.choices:
             raise AnswerInvalid("empty", "the response has no choices")
         choice = r.choices[0]
