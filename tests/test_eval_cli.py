@@ -177,6 +177,10 @@ def test_second_run_is_skipped_and_shards_merge(at_home, full_eval):
     assert (t["index"] == np.arange(8)).all()
     for k in ("object", "taxonomy", "direction", "trial"):
         assert (t[k] == full[k]).all()
+    # the shards ran each trial as the whole evaluation did: same start, same outcome, every column
+    for k in full.columns:
+        if k not in ("world",):
+            assert np.array_equal(t[k], full[k], equal_nan=t[k].dtype.kind == "f"), k
     with pytest.raises(GritError, match="shard 1/2 is missing"):
         run_merge([Path(shards[0]["folder"])])
     cmp = run_compare(

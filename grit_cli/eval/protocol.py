@@ -42,7 +42,7 @@ class ProtocolConfig:
     object_yaw_deg: float = signed(0.0)
     """Object yaw about the table normal, the same for every trial: the object pose is fixed."""
     seed: int = 0
-    """Seed of the environment generator (initial wrist positions) and of the trial order; shard i adds i."""
+    """Seed of the random trial starts, keyed with each trial's index (shards start them as the whole run)."""
     warmup_steps: int = 2
     """Environment steps before the protocol starts (compilation, graph capture), discarded and untimed."""
     max_envs_cpu: int = positive(32)

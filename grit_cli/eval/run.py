@@ -282,7 +282,9 @@ def run_eval(opts: EvalOptions) -> dict[str, Any]:
             f"--num-envs {W} is fewer than the {n_obj} objects to evaluate: every object needs a world "
             f"(use --num-envs {n_obj} or more, or --shard)"
         )
-    seed = pc.seed + shard_i
+    # trial starts are keyed by the protocol seed and the trial's index, so a shard runs its trials as
+    # the unsharded evaluation does
+    seed = pc.seed
     if opts.video > W:
         console.warn(f"--video {opts.video}: only {W} worlds, so {W} videos (one trial of each)")
     assets = [oset[names[int(o)]] for o in env_objects]
