@@ -229,6 +229,10 @@ def _tmp_name(final: Path, tag: str = "tmp") -> Path:
 def atomic_path(final: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary path beside `final`; rename it into place only if the block succeeds."""
     final = Path(final)
+    if final.is_dir():
+        raise GritError(f"{final} is a folder: give a file name to write to")
+    if final.parent.exists() and not final.parent.is_dir():
+        raise GritError(f"{final.parent} is a file, not a folder: {final} cannot be written there")
     final.parent.mkdir(parents=True, exist_ok=True)
     tmp = _tmp_name(final)
     try:

@@ -215,6 +215,8 @@ def load_toml(path: str | Path) -> dict[str, Any]:
     path = Path(path)
     if not path.exists():
         raise GritError(f"config file {path} does not exist")
+    if not path.is_file():
+        raise GritError(f"config file {path} is a folder: give a TOML file")
     try:
         return tomllib.loads(path.read_text())
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:

@@ -12,6 +12,18 @@ MAX_NAME = 100
 _BAD = re.compile(r"[/\\\x00-\x1f]")
 
 
+def check_folder(path: str | os.PathLike | None, flag: str) -> None:
+    """An output folder option must not name an existing file."""
+    if path is not None and Path(path).exists() and not Path(path).is_dir():
+        raise GritError(f"{flag} {path} is a file: give a folder")
+
+
+def check_file_out(path: str | os.PathLike | None, flag: str) -> None:
+    """An output file option must not name an existing folder (checked before the work)."""
+    if path is not None and Path(path).is_dir():
+        raise GritError(f"{flag} {path} is a folder: give a file name")
+
+
 def check_name(name: str, what: str) -> str:
     """A name that becomes one path component (object, grasp, run, object set), returned unchanged;
     else one sentence on what is wrong (empty, hidden, '..', a separator, a control character, too long)."""

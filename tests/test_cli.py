@@ -73,3 +73,20 @@ def test_manifest_values_of_the_wrong_kind_are_one_sentence(tmp_path):
         r = run_grit("assets", "--from", str(src), "--name", "mine", "-q", cwd=tmp_path)
         assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr, r.stderr
     assert not (tmp_path / "objects").exists() or not any((tmp_path / "objects").iterdir())
+
+
+def test_a_file_where_a_folder_is_expected_and_the_reverse(tmp_path):
+    (tmp_path / "adir").mkdir()
+    (tmp_path / "afile").write_text("keep")
+    for args, message in (
+        (["train-teacher", "--config", "adir"], "config file adir is a folder"),
+        (["templates", "--add", "adir", "--out", "tpl"], "--add adir is a folder"),
+        (["templates", "--render", "adir"], "--render adir is a folder"),
+        (["templates", "--hand", ""], "the hand is empty"),
+        (["bench", "env", "--out", "adir"], "--out adir is a folder"),
+        (["assets", "--from", "adir", "--out", "afile"], "--out afile is a file"),
+    ):
+        r = run_grit(*args, cwd=tmp_path)
+        assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr, (args, r.stderr)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["adir", "afile"]  # nothing written
+    assert not any((tmp_path / "adir").iterdir()) and (tmp_path / "afile").read_text() == "keep"

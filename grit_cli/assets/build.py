@@ -176,6 +176,7 @@ def resolve_sources(opts: AssetsOptions, set_dir: Path) -> tuple[list[ObjectSour
 def run_assets(opts: AssetsOptions) -> dict:
     """Build (or reuse) the object set; returns the summary that `grit assets` prints."""
     t0 = time.perf_counter()
+    paths.check_folder(opts.out_dir, "--out")
     root = Path(opts.out_dir) if opts.out_dir else paths.objects_dir()
     default = {"builtin": "builtin", "ycb": "ycb", "objaverse": "robocasa"}.get(opts.source)
     if opts.source == "dir" and opts.from_dir is not None:

@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from grit_cli import console
+from grit_cli import console, paths
 from grit_cli.cli.common import Debug, Json, Quiet, Set, setup
 from grit_cli.errors import GritError
 
@@ -38,6 +38,7 @@ def register(app: typer.Typer) -> None:
         from grit_cli.rl.distributed import Dist, resolve_device
 
         setup(quiet, json_output, debug)
+        paths.check_file_out(out, "--out")
         if backend not in ("warp", "cpu"):
             raise GritError(f"unknown backend '{backend}': use warp or cpu")
         try:
@@ -84,6 +85,7 @@ def register(app: typer.Typer) -> None:
         from grit_cli.task.config import TaskConfig
 
         setup(quiet, json_output, debug)
+        paths.check_file_out(out, "--out")
         try:
             mass = tuple(float(x) for x in masses.split(",") if x.strip())
         except ValueError:

@@ -62,6 +62,13 @@ def main(argv: list[str] | None = None) -> None:
     except KeyboardInterrupt:
         console.err.print("interrupted")
         sys.exit(130)
+    except (IsADirectoryError, NotADirectoryError) as e:  # a path of the wrong kind the stage did not check
+        if debug:
+            raise
+        where = e.filename or "a path"
+        what = "a folder where a file" if isinstance(e, IsADirectoryError) else "a file where a folder"
+        console.err.print(f"[red]error:[/red] {where}: {what} is expected; check the paths given")
+        sys.exit(EXIT_USAGE)
     except Exception as e:  # a bug, not a user error
         if debug:
             raise

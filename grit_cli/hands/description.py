@@ -195,6 +195,8 @@ def available_hands() -> list[str]:
 def load_hand(name_or_path: str | Path = "shadow_hand") -> HandDescription:
     """A hand by package name ("shadow_hand") or by the path of a user's description file."""
     text = str(name_or_path)
+    if not text.strip():
+        raise GritError(f"the hand is empty: use one of {', '.join(available_hands())} or a description file")
     p = Path(text)
     if p.suffix == ".toml" or p.exists():
         return _load(p.resolve())

@@ -162,6 +162,7 @@ def _target(opts: DistillOptions, options: dict, cfg: DistillConfig, inputs: dic
         if opts.name
         else f"student_{Path(options['teacher']).name}_s{options['seed']}"
     )
+    paths.check_folder(opts.out_dir, "--out")
     run = StudentRunDir(resolve_run_path(name, opts.out_dir))
     if not run.path.exists():
         return "new", run

@@ -129,6 +129,7 @@ def _prepare_run(opts: TrainTeacherOptions, options: dict, cfg: TeacherConfig, i
     if opts.resume is not None:
         return "train", str(open_run(opts.resume, need_checkpoint=True).path)
     name = paths.check_name(opts.name, "run") if opts.name else default_name(options, cfg)
+    paths.check_folder(opts.out_dir, "--out")
     run = RunDir(resolve_run_path(name, opts.out_dir))
     if run.path.exists() and not (run.config_path.exists() or run.manifest_path.exists()):
         if any(run.path.iterdir()):

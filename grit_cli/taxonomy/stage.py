@@ -45,6 +45,12 @@ def run_templates(opts: TemplatesOptions) -> dict[str, Any]:
     """Run the stage; returns the summary that `grit templates --json` prints."""
     if opts.render is not None:
         from grit_cli.taxonomy import render  # noqa: F401  (first, so that MuJoCo renders offscreen)
+    for f in opts.add:  # before anything is written
+        if not Path(f).is_file():
+            what = "a folder" if Path(f).is_dir() else "missing"
+            raise GritError(f"--add {f} is {what}: give a grasp definition file (.toml or .json)")
+    if opts.render is not None and Path(opts.render).is_dir():
+        raise GritError(f"--render {opts.render} is a folder: give the contact sheet's file name (.png)")
     hand = load_hand(opts.hand)
     folder = tpl.folder_for(hand, opts.out if opts.out is not None else paths.taxonomies_dir())
     artifacts.clean_stale_tmp(folder)
