@@ -416,8 +416,10 @@ def read_manifest(folder: str | os.PathLike, kind: ArtifactKind) -> Manifest:
         raise GritError(f"{folder} has no {MANIFEST_NAME}, so it is not a finished {kind.name}: {rerun}")
     try:
         data = json.loads(path.read_text())
+        if not isinstance(data, dict):
+            raise TypeError(f"a JSON {type(data).__name__}, not an object")
         m = Manifest.from_json(data)
-    except (json.JSONDecodeError, TypeError, UnicodeDecodeError) as e:
+    except (json.JSONDecodeError, TypeError, ValueError, UnicodeDecodeError) as e:
         raise GritError(f"{path} is not a valid manifest ({e.__class__.__name__}): {rerun}") from e
     if m.artifact != kind.stage:
         raise GritError(f"{folder} was written by grit {m.artifact}, not grit {kind.stage}: check the path")
@@ -430,6 +432,18 @@ def read_manifest(folder: str | os.PathLike, kind: ArtifactKind) -> Manifest:
         if not (folder / name).exists():
             raise GritError(f"{folder / name} is missing from the {kind.name}: {rerun}")
     return m
+
+
+@contextlib.contextmanager
+def reading(path: str | os.PathLike, fix: str) -> Iterator[None]:
+    """Turn what a well-formed but inconsistent artifact makes its reader raise (a missing key, a list
+    where an object belongs, a string where a number belongs) into one sentence naming the file."""
+    try:
+        yield
+    except GritError:
+        raise
+    except (KeyError, IndexError, TypeError, ValueError, AttributeError) as e:
+        raise GritError(f"{path} is incomplete or inconsistent ({e.__class__.__name__}: {e}): {fix}") from e
 
 
 def verify_outputs(folder: str | os.PathLike, manifest: Manifest) -> list[str]:

@@ -167,3 +167,41 @@ def test_output_folder_of_something_else_is_refused_and_kept(tmp_path):
     for ok in (tmp_path / "new", tmp_path / "empty", tmp_path / "run"):
         A.check_replaceable(ok, A.ASSETS)
     A.check_replaceable(other, "holiday.jpg")
+
+
+def test_well_formed_but_inconsistent_artifacts_are_one_sentence(tmp_path):
+    """A valid stamp or valid JSON with the wrong content says which file and what to rerun."""
+    from test_eval_support import write_box_set
+
+    from grit_cli.assets.objectset import load_object_set
+    from grit_cli.rl.checkpoint import grit_info
+    from grit_cli.rl.metrics import read_metrics
+    from grit_cli.rl.run_dir import RunDir
+
+    for bad in ("[]", "null", '"manifest"'):
+        (tmp_path / "m").mkdir(exist_ok=True)
+        (tmp_path / "m" / "manifest.json").write_text(bad)
+        with pytest.raises(GritError, match="is not a valid manifest"):
+            A.read_manifest(tmp_path / "m", A.ASSETS)
+    # an object set whose object lost its hulls, or whose mass is NaN
+    for damage, message in (("hulls", "Key|hulls"), ("mass", "mass nan")):
+        folder = write_box_set(tmp_path / damage, [("box_a", "other")])
+        with h5py.File(folder / "objects.h5", "a") as f:
+            g = f["objects/box_a"]
+            if damage == "hulls":
+                del g["hulls"]
+            else:
+                g.attrs["mass"] = float("nan")
+        with pytest.raises(GritError, match=f"objects.h5 is incomplete or inconsistent .*({message})"):
+            load_object_set(folder)["box_a"]
+    # a metrics file with the stamp and no columns; a config that is a list; a checkpoint's iteration as text
+    with h5py.File(tmp_path / "metrics.h5", "w") as f:
+        A.h5_stamp(f, A.TEACHER)
+    with pytest.raises(GritError, match="metrics.h5 is incomplete or inconsistent"):
+        read_metrics(tmp_path / "metrics.h5")
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "config.json").write_text("[]")
+    with pytest.raises(GritError, match="is a JSON list, not a run's config"):
+        RunDir(tmp_path / "run").read_config()
+    with pytest.raises(GritError, match="iteration is 'eleven', not a number"):
+        grit_info({"iter": "eleven", "infos": {}})

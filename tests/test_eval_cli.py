@@ -246,6 +246,15 @@ def test_out_never_replaces_a_folder_or_file_of_something_else(at_home, full_eva
     assert (at_home / "notes.txt").read_text() == "keep"
     assert (at_home / "runs" / "tiny" / "config.json").exists()
     assert not [p for p in at_home.iterdir() if ".tmp-" in p.name or ".old-" in p.name]
+    # a shard whose summary is valid JSON of the wrong shape is one sentence, not a crash
+    import shutil
+
+    copies = [at_home / "copies" / f.name for f in shards]
+    for f, c in zip(shards, copies, strict=True):
+        shutil.copytree(f, c, dirs_exist_ok=True)
+    (copies[1] / "summary.json").write_text("[]")
+    with pytest.raises(GritError, match="is not an evaluation summary"):
+        run_merge(copies, out=at_home / "copies" / "merged")
     # an earlier evaluation is replaced as before
     again = run_eval(opts(out=Path(full_eval["folder"]), force=True))
     assert again["trials"] == full_eval["trials"]

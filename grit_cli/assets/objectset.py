@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from grit_cli import paths
-from grit_cli.artifacts import ASSETS, h5_stamp, open_h5, read_manifest
+from grit_cli.artifacts import ASSETS, h5_stamp, open_h5, read_manifest, reading
 from grit_cli.assets.grids import Grid
 from grit_cli.errors import GritError
 
@@ -217,8 +217,11 @@ class ObjectSet:
         if key not in self._meta:
             raise KeyError(f"{key!r} is not in object set {self.name} ({', '.join(self.names[:8])}, ...)")
         if key not in self._cache:
-            with open_h5(self.h5_path, ASSETS) as f:
-                self._cache[key] = read_asset(key, f["objects"][key])
+            with open_h5(self.h5_path, ASSETS) as f, reading(self.h5_path, "rerun grit assets --force"):
+                asset = read_asset(key, f["objects"][key])
+                if not (np.isfinite(asset.mass) and asset.mass > 0) or not asset.hulls:
+                    raise ValueError(f"{key} has mass {asset.mass} and {len(asset.hulls)} hulls")
+                self._cache[key] = asset
         return self._cache[key]
 
     def category(self, key: str) -> str:
@@ -272,6 +275,6 @@ def load_object_set(path_or_name: str | Path) -> ObjectSet:
                 n: {"category": str(objs[n].attrs["category"]), "split": str(objs[n].attrs["split"])}
                 for n in names
             }
-        except (KeyError, json.JSONDecodeError) as e:
+        except (KeyError, TypeError, ValueError, AttributeError) as e:
             raise GritError(f"{h5_path} is incomplete ({e}): rerun grit assets --force") from e
     return ObjectSet(folder, h5_path, names, meta, attrs)

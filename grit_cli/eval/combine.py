@@ -33,6 +33,8 @@ def _read_eval(folder: Path) -> tuple[Trials, dict[str, Any]]:
         summary = json.loads((folder / "summary.json").read_text())
     except (json.JSONDecodeError, UnicodeDecodeError):
         raise GritError(f"{folder / 'summary.json'} is not valid JSON: rerun grit eval --force") from None
+    if not isinstance(summary, dict) or not isinstance(summary.get("shard", ""), str | None):
+        raise GritError(f"{folder / 'summary.json'} is not an evaluation summary: rerun grit eval --force")
     return t, summary
 
 

@@ -44,7 +44,12 @@ def load_checkpoint(path: Path, map_location: str | torch.device = "cpu") -> dic
 def grit_info(data: dict[str, Any]) -> dict[str, Any]:
     """The grit bookkeeping of a checkpoint (iterations, env_steps, ...), with defaults for plain rsl-rl."""
     info = dict(((data.get("infos") or {}).get("grit")) or {})
-    info.setdefault("iterations", int(data["iter"]) + 1)
+    try:
+        info.setdefault("iterations", int(data["iter"]) + 1)
+    except (TypeError, ValueError):
+        raise GritError(
+            f"the checkpoint's iteration is {data['iter']!r}, not a number: it is damaged"
+        ) from None
     info.setdefault("env_steps", 0)
     info.setdefault("train_time_s", 0.0)
     return info

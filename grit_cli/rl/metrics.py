@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from grit_cli.artifacts import TEACHER, atomic_path, h5_stamp, open_h5
+from grit_cli.artifacts import TEACHER, atomic_path, h5_stamp, open_h5, reading
 from grit_cli.task.env import TYPE_KEYS
 
 # extras["episode"] keys of GraspEnv, and our own per-world returns and lengths
@@ -225,6 +225,6 @@ def read_metrics(path: str | Path) -> dict[str, np.ndarray]:
     p = Path(path)
     if p.is_dir():
         p = p / "metrics.h5"
-    with open_h5(p, TEACHER) as f:
+    with open_h5(p, TEACHER) as f, reading(p, "it is rewritten at the run's next checkpoint (--resume)"):
         cols = json.loads(f.attrs["columns"])
         return {c: f[c][()] for c in cols}

@@ -87,6 +87,8 @@ class RunDir:
             data = json.loads(p.read_text())
         except (json.JSONDecodeError, UnicodeDecodeError) as e:
             raise GritError(f"{p} is not valid JSON ({e.__class__.__name__}): start a new run") from e
+        if not isinstance(data, dict):
+            raise GritError(f"{p} is a JSON {type(data).__name__}, not a run's config: start a new run")
         if data.get("schema") != TEACHER_CONFIG_SCHEMA:
             raise GritError(
                 f"{p} has schema {data.get('schema')}; this grit reads {TEACHER_CONFIG_SCHEMA}: "
