@@ -184,6 +184,34 @@ def test_resume_continues_iterations_optimizer_and_normalizer(tiny_run, object_s
     assert r.returncode == 2 and "--resume" in r.stderr
 
 
+def test_a_resume_that_fails_before_its_checkpoint_leaves_the_run_as_it_was(tiny_run, tmp_path, monkeypatch):
+    from grit_cli.rl.config import TrainTeacherOptions
+    from grit_cli.rl.teacher import run_train_teacher
+    from grit_cli.task.env import GraspEnv
+
+    tmp, run, _ = tiny_run
+    copy = tmp_path / "runs" / "tiny"
+    shutil.copytree(run, copy)
+    files = lambda: {p.relative_to(copy): p.read_bytes() for p in copy.rglob("*") if p.is_file()}  # noqa: E731
+    before = files()
+    step, calls = GraspEnv.step, []
+
+    def fails_on_the_third_step(self, actions):
+        calls.append(1)
+        if len(calls) == 3:
+            raise RuntimeError("the physics gave up")
+        return step(self, actions)
+
+    monkeypatch.setattr(GraspEnv, "step", fails_on_the_third_step)
+    monkeypatch.chdir(tmp)
+    with pytest.raises(RuntimeError, match="the physics gave up"):
+        run_train_teacher(TrainTeacherOptions(resume=copy, iterations=1))
+    after = files()
+    changed = sorted(str(k) for k in before if after.get(k) != before[k])
+    new = sorted(str(k) for k in set(after) - set(before) if not str(k).startswith("tb"))
+    assert changed == [] and new == []  # config.json, manifest, metrics and checkpoints as they were
+
+
 def test_same_command_again_is_up_to_date(tiny_run, object_set: Path):
     tmp, run, _ = tiny_run
     r = train(tmp, "--iterations", "2", "--json", objects=object_set)

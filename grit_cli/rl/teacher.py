@@ -13,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import datetime as _dt
+import functools
 import io
 import math
 import sys
@@ -240,6 +241,8 @@ def _train(opts: TrainTeacherOptions, plan: Plan, run: RunDir) -> dict[str, Any]
     state: dict[str, Any] = {}
 
     def on_save(runner: TeacherRunner, ckpt: Path) -> None:
+        if "write_config" in state:  # a resumed run's config.json changes with its first new checkpoint
+            state.pop("write_config")()
         _write_manifest(run, runner, ckpt, options, cfg, inputs, state)
 
     with contextlib.redirect_stdout(rsl_out):  # rsl-rl prints models and notes on stdout
@@ -259,7 +262,13 @@ def _train(opts: TrainTeacherOptions, plan: Plan, run: RunDir) -> dict[str, Any]
     start_it = runner.current_learning_iteration
     if dist.is_main:
         _check_inputs(stored, inputs)
-        _write_config(run, plan, train_cfg, env, obs_dims, start_it, opts.iterations)
+        write = functools.partial(
+            _write_config, run, plan, train_cfg, env, obs_dims, start_it, opts.iterations
+        )
+        if stored is None:
+            write()
+        else:  # so that a resume that fails before its first checkpoint leaves config.json as it was
+            state["write_config"] = write
         state["hashes"] = inputs.hashes()
     console.log(
         f"training {run.path}: {len(inputs.templates)} grasp types, {len(inputs.objects)} objects, "
