@@ -268,3 +268,25 @@ def test_a_stopped_run_is_a_complete_artifact(teacher: Path, tmp_path: Path):
     m = read_manifest(out / "s", STUDENT)
     assert m.extra["status"] == "stopped" and m.extra["phase"] == "bc" and not verify_outputs(out / "s", m)
     assert (out / "s" / "student.onnx").exists() and (out / "s" / "checkpoints" / "model_0.pt").exists()
+
+
+def test_a_distill_that_fails_before_its_first_checkpoint_leaves_no_folder(teacher, tmp_path, monkeypatch):
+    from grit_cli.rl.distill import run_distill
+    from grit_cli.rl.student_config import DistillOptions
+    from grit_cli.task.env import GraspEnv
+
+    step, calls = GraspEnv.step, []
+
+    def fails_on_the_third_step(self, actions):
+        calls.append(1)
+        if len(calls) == 3:
+            raise RuntimeError("the physics gave up")
+        return step(self, actions)
+
+    monkeypatch.setattr(GraspEnv, "step", fails_on_the_third_step)
+    sets = tuple(TINY[i + 1] for i, a in enumerate(TINY) if a == "--set")  # the CLI tests' small settings
+    opts = DistillOptions(teacher=str(teacher), num_envs=4, device="cpu", out_dir=tmp_path / "runs", name="s",
+                          bc_iterations=1, rl_iterations=0, overrides=sets)  # fmt: skip
+    with pytest.raises(RuntimeError, match="the physics gave up"):
+        run_distill(opts)
+    assert calls and not (tmp_path / "runs" / "s").exists()

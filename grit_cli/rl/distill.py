@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import datetime as _dt
+import functools
 import io
 import math
 import sys
@@ -254,52 +255,68 @@ def run_distill(opts: DistillOptions) -> dict[str, Any]:
     if decision == "new":
         run.remove()
         run.path.mkdir(parents=True)
-    rsl_out = sys.stderr if console.mode.debug else io.StringIO()
-    state: dict[str, Any] = {"status": "running"}
-
-    def on_save(runner, ckpt: Path) -> None:
-        _write_manifest(run, runner, ckpt, options, cfg, inputs, state)
-
-    with contextlib.redirect_stdout(rsl_out):  # rsl-rl prints the models on stdout
-        runner = StudentRunner(TimedEnv(env, cfg.run.time_env_steps), train_cfg, device, dist, run,
-                               keep_checkpoints=cfg.run.keep_checkpoints, time_limit_s=cfg.run.time_limit_s,
-                               metrics_interval_s=cfg.run.metrics_interval_s, on_save=on_save)  # fmt: skip
-    runner.alg.attach_teacher(teacher.actor)
-    total = options["bc_iterations"] + options["rl_iterations"]
-    if stored is None:
-        _init_from_teacher(runner.alg, teacher.actor, critic_state, cfg)
-    else:
-        ckpt = run.latest_checkpoint()
-        metrics = MetricsTable.read(run.metrics_path) if run.metrics_path.exists() else MetricsTable()
-        runner.resume_from(ckpt, metrics)
-        _check_resume(run, stored, options, runner.current_learning_iteration, total, inputs[teacher_key],
-                      teacher_key)  # fmt: skip
-        done = runner.current_learning_iteration
-        console.log(f"resuming {run.path} from {ckpt.name} ({done} iterations done)")
-    start_it = runner.current_learning_iteration
-    todo = total - start_it
-    _write_config(run, stored, options, cfg, train_cfg, env, obs_dims, layout, tinfo, inputs[teacher_key],
-                  inputs, device, backend, start_it, todo)  # fmt: skip
-    console.log(
-        f"distilling {tinfo.run} into {run.path}: {len(templates)} grasp types, {len(objects)} objects, "
-        f"{num_envs} worlds on {device} ({backend}), student obs {obs_dims['student']} (cloud "
-        f"{cfg.obs.points} points, history {cfg.obs.history}), iterations {start_it}..{total - 1} "
-        f"(DAgger below {options['bc_iterations']}, then PPO)"
-    )
-    status = "finished"
-    runner.progress = ProgressLine(start_it, todo, cfg.run.time_limit_s, cfg.run.log_interval_s, enabled=True)
     try:
-        with stop_on_signals(runner), contextlib.redirect_stdout(rsl_out):
-            runner.learn(todo, init_at_random_ep_len=cfg.run.random_episode_start)
-    except StopTraining as e:
-        status = e.reason
-    finally:
-        runner.progress.close()
-        runner.logger.close()
-    runner.status = state["status"] = status
-    _finish(run, env, observation, teacher, runner, cfg, state)
-    _write_manifest(run, runner, runner.saved, options, cfg, inputs, state)
-    return _summary(run, runner, start_it, state, num_envs, device, backend)
+        rsl_out = sys.stderr if console.mode.debug else io.StringIO()
+        state: dict[str, Any] = {"status": "running"}
+
+        def on_save(runner, ckpt: Path) -> None:
+            if "write_config" in state:  # a resumed run's config.json changes with its first new checkpoint
+                state.pop("write_config")()
+            _write_manifest(run, runner, ckpt, options, cfg, inputs, state)
+
+        with contextlib.redirect_stdout(rsl_out):  # rsl-rl prints the models on stdout
+            runner = StudentRunner(
+                TimedEnv(env, cfg.run.time_env_steps), train_cfg, device, dist, run,
+                keep_checkpoints=cfg.run.keep_checkpoints, time_limit_s=cfg.run.time_limit_s,
+                metrics_interval_s=cfg.run.metrics_interval_s, on_save=on_save,
+            )  # fmt: skip
+        runner.alg.attach_teacher(teacher.actor)
+        total = options["bc_iterations"] + options["rl_iterations"]
+        if stored is None:
+            _init_from_teacher(runner.alg, teacher.actor, critic_state, cfg)
+        else:
+            ckpt = run.latest_checkpoint()
+            metrics = MetricsTable.read(run.metrics_path) if run.metrics_path.exists() else MetricsTable()
+            runner.resume_from(ckpt, metrics)
+            _check_resume(run, stored, options, runner.current_learning_iteration, total, inputs[teacher_key],
+                          teacher_key)  # fmt: skip
+            done = runner.current_learning_iteration
+            console.log(f"resuming {run.path} from {ckpt.name} ({done} iterations done)")
+        start_it = runner.current_learning_iteration
+        todo = total - start_it
+        args = (run, stored, options, cfg, train_cfg, env, obs_dims, layout, tinfo, inputs[teacher_key],
+                inputs, device, backend, start_it, todo)  # fmt: skip
+        if stored is None:
+            _write_config(*args)
+        else:  # so that a resume that fails before its first checkpoint leaves config.json as it was
+            state["write_config"] = functools.partial(_write_config, *args)
+        console.log(
+            f"distilling {tinfo.run} into {run.path}: {len(templates)} grasp types, {len(objects)} objects, "
+            f"{num_envs} worlds on {device} ({backend}), student obs {obs_dims['student']} (cloud "
+            f"{cfg.obs.points} points, history {cfg.obs.history}), iterations {start_it}..{total - 1} "
+            f"(DAgger below {options['bc_iterations']}, then PPO)"
+        )
+        status = "finished"
+        runner.progress = ProgressLine(
+            start_it, todo, cfg.run.time_limit_s, cfg.run.log_interval_s, enabled=True
+        )
+        try:
+            with stop_on_signals(runner), contextlib.redirect_stdout(rsl_out):
+                runner.learn(todo, init_at_random_ep_len=cfg.run.random_episode_start)
+        except StopTraining as e:
+            status = e.reason
+        finally:
+            runner.progress.close()
+            runner.logger.close()
+        runner.status = state["status"] = status
+        _finish(run, env, observation, teacher, runner, cfg, state)
+        _write_manifest(run, runner, runner.saved, options, cfg, inputs, state)
+        return _summary(run, runner, start_it, state, num_envs, device, backend)
+    except BaseException:
+        # a new run that failed before its first checkpoint leaves no folder behind
+        if decision == "new" and run.latest_checkpoint() is None:
+            run.remove()
+        raise
 
 
 def _finish(run, env, observation, teacher, runner, cfg: DistillConfig, state: dict) -> None:
