@@ -214,3 +214,51 @@ def test_hulls_load_in_mujoco_warp(builtin_set):
     for i, n in enumerate(picks):
         assert qpos[7 * i + 2] == pytest.approx(s[n].rest_height, abs=1e-3), n
         assert np.linalg.norm(qvel[6 * i : 6 * i + 3]) < 0.01, n
+
+
+def _children(pid: int) -> set[int]:
+    """Every descendant of pid, from /proc."""
+    out, todo = set(), [pid]
+    while todo:
+        p = todo.pop()
+        for t in Path(f"/proc/{p}/task").glob("*/children"):
+            kids = {int(k) for k in t.read_text().split()}
+            todo += list(kids - out)
+            out |= kids
+    return out
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="needs Linux /proc to find the workers")
+def test_killed_assets_leaves_no_worker_behind(ycb_dir, tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    cmd = [sys.executable, "-m", "grit_cli", "assets", "--from", str(ycb_dir), "--only", "006_mustard_bottle",
+           "--only", "035_power_drill", "--jobs", "2", "--quiet"]  # fmt: skip
+    p = subprocess.Popen(cmd, cwd=tmp_path, env={**os.environ, "GRIT_HOME": str(tmp_path)})
+    kids: set[int] = set()
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and len(kids) < 3 and p.poll() is None:  # 2 workers + resource tracker
+        kids = _children(p.pid)
+        time.sleep(0.2)
+    assert p.poll() is None and len(kids) >= 2, "the build ended before its workers could be seen"
+    time.sleep(1.0)
+    kids = _children(p.pid)
+    p.send_signal(signal.SIGKILL)
+    p.wait()
+    deadline = time.monotonic() + 15
+    alive = kids
+    while alive and time.monotonic() < deadline:
+        time.sleep(0.2)
+        alive = {k for k in alive if Path(f"/proc/{k}").exists() and "Z" not in _state(k)}
+    assert not alive, f"orphans left running: {sorted(alive)}"
+
+
+def _state(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return "Z"

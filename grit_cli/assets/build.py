@@ -10,10 +10,14 @@ retried alone, so that the crash is pinned on the object that caused it.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import ctypes
 import dataclasses
 import multiprocessing
 import os
 import shutil
+import signal
+import sys
+import threading
 import time
 from pathlib import Path
 
@@ -61,8 +65,24 @@ def cache_key(src: ObjectSource, obj: ObjectOptions) -> str:
 # ----------------------------------------------------------------------------- workers
 
 
-def _init_worker(threads: int) -> None:
+def _init_worker(threads: int, parent: int) -> None:
     os.environ["OMP_NUM_THREADS"] = str(threads)  # CoACD's OpenMP: share the cores among workers
+    _die_with(parent)
+
+
+def _die_with(parent: int) -> None:
+    """End this worker when `parent` dies, even by SIGKILL (which runs no cleanup of the pool)."""
+    if sys.platform.startswith("linux"):
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    if os.getppid() != parent:  # it died before the line above
+        os._exit(1)
+
+    def watch() -> None:  # elsewhere, and for a parent thread that exits before the process
+        while os.getppid() == parent:
+            time.sleep(1.0)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
 
 
 def _build_one(src: ObjectSource, obj: ObjectOptions, cache_file: str) -> dict:
@@ -90,7 +110,7 @@ def _pool(jobs: int) -> cf.ProcessPoolExecutor:
     threads = max(1, (os.cpu_count() or 1) // jobs)
     ctx = multiprocessing.get_context("spawn")  # no fork after warp, OpenMP or h5py initialized
     return cf.ProcessPoolExecutor(
-        max_workers=jobs, mp_context=ctx, initializer=_init_worker, initargs=(threads,)
+        max_workers=jobs, mp_context=ctx, initializer=_init_worker, initargs=(threads, os.getpid())
     )
 
 
