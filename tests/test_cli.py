@@ -85,6 +85,11 @@ def test_a_file_where_a_folder_is_expected_and_the_reverse(tmp_path):
         (["templates", "--hand", ""], "the hand is empty"),
         (["bench", "env", "--out", "adir"], "--out adir is a folder"),
         (["assets", "--from", "adir", "--out", "afile"], "--out afile is a file"),
+        (["train-teacher", "--resume", "afile"], "afile is a file, not a run folder"),
+        (
+            ["distill", "--resume", "afile"],
+            "afile is a file, not a run folder: give the folder grit distill wrote",
+        ),
     ):
         r = run_grit(*args, cwd=tmp_path)
         assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr, (args, r.stderr)

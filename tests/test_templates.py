@@ -195,6 +195,11 @@ def test_custom_grasp_is_validated_added_and_loadable(hand, tmp_path):
     assert not (out / "shadow_hand" / "bad_hook.json").exists()
     # names that would become a hidden file or a path too long for the file system
     before = sorted(p.name for p in (out / "shadow_hand").iterdir())
+    bad.write_text(
+        good.read_text().replace("Mug Handle Hook", "Nan Hook").replace("FFJ0 = 2.2", "FFJ0 = nan")
+    )
+    r = run_grit("templates", "--out", str(out), "--add", str(bad))
+    assert r.returncode == 2 and "FFJ0 = nan is not a finite angle" in r.stderr, r.stderr
     for name, message in (("!!!", "grasp name is empty"), ("x" * 300, "300 characters long")):
         bad.write_text(good.read_text().replace("Mug Handle Hook", name))
         r = run_grit("templates", "--out", str(out), "--add", str(bad))

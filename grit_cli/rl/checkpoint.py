@@ -37,7 +37,9 @@ def load_checkpoint(path: Path, map_location: str | torch.device = "cpu") -> dic
         raise GritError(f"checkpoint {path} is unreadable ({e.__class__.__name__}): delete it to resume "
                         "from the one before") from e  # fmt: skip
     if not isinstance(data, dict) or "actor_state_dict" not in data or "iter" not in data:
-        raise GritError(f"{path} is not an rsl-rl checkpoint of grit train-teacher: check the path")
+        raise GritError(
+            f"{path} is not an rsl-rl checkpoint of grit train-teacher or distill: check the path"
+        )
     return data
 
 

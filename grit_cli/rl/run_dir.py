@@ -115,6 +115,8 @@ class RunDir:
 def open_run(path_or_name: str | Path, need_checkpoint: bool = True) -> RunDir:
     """An existing run folder with a config (and a checkpoint), or GritError with the fix."""
     run = RunDir(resolve_run_path(path_or_name))
+    if run.path.exists() and not run.path.is_dir():
+        raise GritError(f"{run.path} is a file, not a run folder: give the folder grit train-teacher wrote")
     if not run.path.is_dir():
         raise GritError(f"{run.path} does not exist: run grit train-teacher to create it, or check the path")
     run.read_config()

@@ -44,6 +44,8 @@ class StudentRunDir(RunDir):
             data = json.loads(p.read_text())
         except (json.JSONDecodeError, UnicodeDecodeError) as e:
             raise GritError(f"{p} is not valid JSON ({e.__class__.__name__}): start a new run") from e
+        if not isinstance(data, dict):
+            raise GritError(f"{p} is a JSON {type(data).__name__}, not a run's config: distill a new run")
         if data.get("kind") != STUDENT.stage:
             raise GritError(f"{p} is not the config of a grit distill run (a teacher run?): check the path")
         if data.get("schema") != STUDENT_CONFIG_SCHEMA:
@@ -67,6 +69,8 @@ class StudentRunDir(RunDir):
 def open_student_run(path_or_name: str | Path, need_checkpoint: bool = True) -> StudentRunDir:
     """An existing student run with a config (and a checkpoint), or GritError with the fix."""
     run = StudentRunDir(resolve_run_path(path_or_name))
+    if run.path.exists() and not run.path.is_dir():
+        raise GritError(f"{run.path} is a file, not a run folder: give the folder grit distill wrote")
     if not run.path.is_dir():
         raise GritError(f"{run.path} does not exist: run grit distill to create it, or check the path")
     run.read_config()

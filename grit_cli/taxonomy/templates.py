@@ -224,8 +224,13 @@ def read(path: Path, hand: HandDescription) -> Template:
             a = np.asarray(need(key, list), dtype=float)
         except (TypeError, ValueError):
             raise GritError(f"template {path}: '{key}' must hold numbers only: {fix}") from None
-        if a.shape != shape or not np.all(np.isfinite(a)):
-            raise GritError(f"template {path}: '{key}' must be {shape} finite numbers, not {a.shape}: {fix}")
+        if a.shape != shape:
+            raise GritError(f"template {path}: '{key}' must have shape {shape}, not {a.shape}: {fix}")
+        if not np.all(np.isfinite(a)):
+            bad = int(np.flatnonzero(~np.isfinite(a.ravel()))[0])
+            raise GritError(
+                f"template {path}: '{key}' holds {a.ravel()[bad]} at entry {bad}, not a finite number: {fix}"
+            )
         arrays[key] = a
     if not np.all(np.isin(arrays["b"], (0, 1))):
         raise GritError(f"template {path}: 'b' must hold 0 or 1 per link: {fix}")
@@ -304,6 +309,10 @@ def problems(t: Template, hand: HandDescription, model=None, data=None) -> list[
     if model is None:
         model = hand.model()
     lim = hand.q_limits(model)
+    for i in np.flatnonzero(~np.isfinite(t.q_ref)):
+        out.append(f"q_ref {hand.actuator_keys[i]} = {t.q_ref[i]} is not a finite angle")
+    if not np.all(np.isfinite(t.q_ref)):
+        return out
     low, high = t.q_ref < lim[:, 0] - 1e-6, t.q_ref > lim[:, 1] + 1e-6
     for i in np.flatnonzero(low | high):
         out.append(f"q_ref {hand.actuator_keys[i]} = {t.q_ref[i]:.4f} is outside [{lim[i, 0]}, {lim[i, 1]}]")
