@@ -196,6 +196,12 @@ def test_intrinsics_that_are_not_numbers_are_one_sentence(tmp_path):
     for bad in (("a", 1, 2, 3), (float("nan"), 500, 320, 240)):
         with pytest.raises(GritError, match="intrinsics"):
             check_intrinsics(bad, "--intrinsics")
+    from grit_cli.cli.plan import _numbers
+
+    for flag, text in (("--object-position", "nan,0,0"), ("--object-pixel", "3,inf")):
+        # once passed through, and then blamed on the extrinsics ("no candidate in front of the camera")
+        with pytest.raises(GritError, match=f"{flag} takes finite numbers"):
+            _numbers(text, len(text.split(",")), flag)
     f = tmp_path / "cam.json"
     f.write_text(json.dumps({"fx": "wide", "fy": 500, "cx": 320, "cy": 240}))
     with pytest.raises(GritError, match="must be numbers in pixels"):

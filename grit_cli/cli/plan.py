@@ -1,6 +1,7 @@
 """`grit plan`: choose the grasp type and wrist pose from an image and a task (VLM or offline)."""
 
 import dataclasses
+import math
 from pathlib import Path
 from typing import Annotated
 
@@ -21,6 +22,8 @@ def _numbers(text: str | None, n: int, flag: str) -> tuple[float, ...] | None:
         raise GritError(f"{flag} takes {n} comma-separated numbers, not '{text}'") from None
     if len(vals) != n:
         raise GritError(f"{flag} takes {n} comma-separated numbers, got {len(vals)} in '{text}'")
+    if not all(math.isfinite(v) for v in vals):
+        raise GritError(f"{flag} takes finite numbers, not '{text}'")
     return vals
 
 
