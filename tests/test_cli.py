@@ -95,3 +95,20 @@ def test_a_file_where_a_folder_is_expected_and_the_reverse(tmp_path):
         assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr, (args, r.stderr)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["adir", "afile"]  # nothing written
     assert not any((tmp_path / "adir").iterdir()) and (tmp_path / "afile").read_text() == "keep"
+
+
+def test_a_kilometre_object_is_built_with_a_warning_and_a_flat_one_is_refused_by_plan_too(tmp_path):
+    import trimesh
+
+    src = tmp_path / "meshes"
+    src.mkdir()
+    trimesh.creation.box([1000.0, 800.0, 600.0]).export(src / "hangar.obj")
+    (src / "manifest.json").write_text(json.dumps({"objects": [{"file": "hangar.obj", "units": "m"}]}))
+    r = run_grit("assets", "--from", str(src), "--name", "big", "-q", "--set", "coacd.max_convex_hull=2",
+                 "--set", "grid.resolution=16", "--set", "surface_points=256", cwd=tmp_path)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert "m across: no hand grasps that; check its units" in r.stderr and "hangar is 10" in r.stderr
+    flat = tmp_path / "flat.obj"
+    flat.write_text("v 0 0 0\nv 0.05 0 0\nv 0.05 0.05 0\nv 0 0.05 0\nf 1 2 3\nf 1 3 4\n")
+    r = run_grit("plan", "--mesh", str(flat), "--backend", "offline", "--out", "p", cwd=tmp_path)
+    assert r.returncode == 2 and "zero volume" in r.stderr and not (tmp_path / "p").exists(), r.stderr

@@ -258,3 +258,21 @@ def test_out_never_replaces_a_folder_or_file_of_something_else(at_home, full_eva
     # an earlier evaluation is replaced as before
     again = run_eval(opts(out=Path(full_eval["folder"]), force=True))
     assert again["trials"] == full_eval["trials"]
+
+
+def test_a_checkpoint_with_nan_weights_is_refused(home, tmp_path):
+    import shutil
+
+    import torch
+
+    from grit_cli.rl.policy import load_policy
+
+    run = tmp_path / "nan_run"
+    shutil.copytree(home / "runs" / "tiny", run)
+    ck = sorted((run / "checkpoints").glob("model_*.pt"))[-1]
+    data = torch.load(ck, weights_only=False)
+    key = next(k for k, v in data["actor_state_dict"].items() if "weight" in k and v.is_floating_point())
+    data["actor_state_dict"][key][0, 0] = float("nan")
+    torch.save(data, ck)
+    with pytest.raises(GritError, match="holds NaN or infinite weights"):
+        load_policy(run)

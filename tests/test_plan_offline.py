@@ -328,3 +328,10 @@ def test_tampered_plan_is_rejected(tmp_path, no_keys, ycb_dir):
     (tmp_path / "bad.json").write_text(json.dumps(plan))
     with pytest.raises(GritError, match="not the \\+z axis"):
         load_plans(tmp_path / "bad.json")
+    # NaN passed every comparison of the checks (NaN > 1e-4 is False) and reached the env as a pose
+    for key, value in (("wrist_quat_wxyz", [float("nan"), 0.0, 0.0, 1.0]), ("approach", [float("nan")] * 3)):
+        bad = json.loads((out / "plan.json").read_text())
+        bad[key] = value
+        (tmp_path / "nan.json").write_text(json.dumps(bad))
+        with pytest.raises(GritError, match="must be a unit"):
+            load_plans(tmp_path / "nan.json")

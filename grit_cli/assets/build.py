@@ -62,6 +62,9 @@ def cache_key(src: ObjectSource, obj: ObjectOptions) -> str:
     )[:32]
 
 
+MAX_GRASPABLE_M = 1.0
+"""Largest extent an object set's object may have without a warning (m)."""
+
 # ----------------------------------------------------------------------------- workers
 
 
@@ -261,6 +264,11 @@ def _build_set(opts: AssetsOptions, name: str, set_dir: Path, t0: float) -> dict
         opts.split_seed,
     )
     rows = write_set(set_dir, name, built, files, split, obj, results)
+    for row in rows:  # a hand grasps 1.5-30 cm; beyond a metre the units are almost surely wrong
+        big = max(row["extents_m"])
+        if big > MAX_GRASPABLE_M:
+            console.warn(f"{row['name']} is {big:.2f} m across: no hand grasps that; check its units "
+                         "(its manifest entry's \"units\": m, cm or mm)")  # fmt: skip
     write_manifest(set_dir, ASSETS, config, inputs, extra={"objects": rows, "failures": failures})
     return {
         "set": name,

@@ -236,6 +236,14 @@ def load_mesh_points(path: Path, n: int = MESH_SAMPLES, seed: int = 0) -> np.nda
         ) from None
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise GritError(f"{path} holds no triangles: check the file")
+    from grit_cli.assets.mesh import ObjectError, check_volume
+
+    try:  # the same rule as grit assets, so a mesh one accepts the other accepts too
+        if not np.isfinite(mesh.vertices).all():
+            raise ObjectError("the mesh has NaN or infinite vertices")
+        check_volume(mesh)
+    except ObjectError as e:
+        raise GritError(f"{path}: {e.reason}") from None
     pts, _ = trimesh.sample.sample_surface(mesh, n, seed=seed)
     return np.asarray(pts)
 

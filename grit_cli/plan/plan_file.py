@@ -68,11 +68,12 @@ def validate_plan(plan: Any, where: str) -> dict[str, Any]:
         a = np.asarray(plan["approach"], dtype=float)
     except (TypeError, ValueError):
         raise GritError(f"{where}: wrist_quat_wxyz and approach must be lists of numbers: {fix}") from None
-    if q.shape != (4,) or abs(np.linalg.norm(q) - 1) > 1e-4:
+    # written as `not (... <= ...)` so that NaN fails the checks instead of passing them
+    if q.shape != (4,) or not abs(np.linalg.norm(q) - 1) <= 1e-4:
         raise GritError(f"{where}: wrist_quat_wxyz must be a unit quaternion (w, x, y, z): {fix}")
-    if a.shape != (3,) or abs(np.linalg.norm(a) - 1) > 1e-4:
+    if a.shape != (3,) or not abs(np.linalg.norm(a) - 1) <= 1e-4:
         raise GritError(f"{where}: approach must be a unit 3-vector: {fix}")
-    if np.dot(matrix_from_quat(q)[:, 2], a) < 1 - 1e-4:
+    if not np.dot(matrix_from_quat(q)[:, 2], a) >= 1 - 1e-4:
         raise GritError(f"{where}: approach is not the +z axis of wrist_quat_wxyz (the palm normal): {fix}")
     return dict(plan)
 

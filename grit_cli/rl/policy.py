@@ -81,6 +81,10 @@ def load_policy(
         actor.load_state_dict(data["actor_state_dict"])
     except RuntimeError as e:
         raise GritError(f"{path} does not fit the actor of {run.config_path}: check the run folder") from e
+    bad = [k for k, v in actor.state_dict().items() if v.is_floating_point() and not torch.isfinite(v).all()]
+    if bad:
+        raise GritError(f"{path} holds NaN or infinite weights ({bad[0]}): training diverged or the file "
+                        "is damaged; evaluate an earlier checkpoint")  # fmt: skip
     dev = torch.device(device)
     return TeacherPolicy(actor.to(dev), info, dev), info
 
