@@ -1,4 +1,7 @@
-"""Shared fixtures: the offline data in ../shared/data (skip with a reason when it is absent)."""
+"""Shared fixtures: the offline data in ../shared/data.
+
+Absent data skips its tests with the reason, except under GRIT_REQUIRE_DATA=1 (pipelines/test.sh, the CI
+command, sets it): there a missing data set fails the suite instead of silently skipping 90 tests."""
 
 from __future__ import annotations
 
@@ -17,10 +20,20 @@ if (SHARED_DATA / "menagerie").is_dir():
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 
+REQUIRE_DATA = os.environ.get("GRIT_REQUIRE_DATA", "") not in ("", "0")
+
+
+def missing(reason: str):
+    """Skip (a developer's partial checkout) or fail (CI) for absent test data."""
+    if REQUIRE_DATA:
+        pytest.fail(f"{reason}; GRIT_REQUIRE_DATA is set, so the suite needs it", pytrace=False)
+    pytest.skip(reason)
+
+
 @pytest.fixture(scope="session")
 def shared_data() -> Path:
     if not SHARED_DATA.is_dir():
-        pytest.skip(f"shared test data not found at {SHARED_DATA} (set GRIT_SHARED to the shared folder)")
+        missing(f"shared test data not found at {SHARED_DATA} (set GRIT_SHARED to the shared folder)")
     return SHARED_DATA
 
 
@@ -28,7 +41,7 @@ def shared_data() -> Path:
 def ycb_dir(shared_data: Path) -> Path:
     d = shared_data / "ycb"
     if not (d / "manifest.json").exists():
-        pytest.skip(f"YCB meshes not found at {d}")
+        missing(f"YCB meshes not found at {d}")
     return d
 
 
@@ -36,7 +49,7 @@ def ycb_dir(shared_data: Path) -> Path:
 def menagerie_root(shared_data: Path) -> Path:
     d = shared_data / "menagerie"
     if not (d / "shadow_hand").is_dir():
-        pytest.skip(f"Shadow Hand (MuJoCo Menagerie) not found at {d}")
+        missing(f"Shadow Hand (MuJoCo Menagerie) not found at {d}")
     return d
 
 

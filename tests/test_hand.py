@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
+import mujoco  # noqa: E402
 import numpy as np
 import pytest
 from conftest import ray_to_bodies, run_grit
-
-mujoco = pytest.importorskip("mujoco")
 
 from grit_cli.errors import GritError  # noqa: E402
 from grit_cli.hands import ROOT_JOINT, WRIST_SITE, WRIST_TARGET, load_hand  # noqa: E402

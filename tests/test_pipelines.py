@@ -7,6 +7,7 @@ import json
 import os
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -124,3 +125,16 @@ def test_report_of_an_empty_folder_says_what_is_missing(tmp_path):
     assert "commands.tsv is missing" in md and "did not finish" in md
     # the paper's column stays filled where ours is missing
     assert "| RDG | fixed type large_diameter | 81.9 | – |" in md
+
+
+def test_ci_fails_rather_than_skips_without_the_shared_data(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k != "MENAGERIE_ROOT"}
+    test = "tests/test_hand.py::test_description_names_the_finger_dofs_links_and_pads"
+    for require, code in (("1", 1), ("0", 0)):
+        r = subprocess.run(
+            [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", test],
+            cwd=ROOT, capture_output=True, text=True, timeout=300,
+            env={**env, "GRIT_SHARED": str(tmp_path / "nowhere"), "GRIT_REQUIRE_DATA": require},
+        )  # fmt: skip
+        assert r.returncode == code, r.stdout[-2000:]
+    assert "skipped" in r.stdout  # the same test without GRIT_REQUIRE_DATA: a skip, with its reason

@@ -147,7 +147,8 @@ def _mujoco_camera(model, data, name: str, w: int, h: int) -> Camera:
 
 def test_projection_agrees_with_a_mujoco_render():
     """Independent check of the convention: spheres rendered by MuJoCo land where Camera projects them."""
-    mujoco = pytest.importorskip("mujoco")
+    import mujoco
+
     pts = {"r": (0.05, 0.02, 0.03), "g": (-0.06, -0.04, 0.08), "b": (0.0, 0.09, 0.0)}
     rgba = {"r": "1 0 0 1", "g": "0 1 0 1", "b": "0 0 1 1"}
     geoms = "".join(

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import SHARED_DATA, run_grit
+from conftest import SHARED_DATA, missing, run_grit
 from PIL import Image
 
 from grit_cli.errors import GritError
@@ -132,7 +132,7 @@ def test_builtin_prior_is_the_papers_table_i():
     assert len(t.success) == 16 and all(set(r) == set(CATEGORIES) for r in t.success.values())
     assert t.success["medium_wrap"]["packed_goods_drink_bread"] == pytest.approx(0.9431)
     if not PAPER.exists():
-        pytest.skip(f"paper source not found at {PAPER}")
+        missing(f"paper source not found at {PAPER}")
     tex = PAPER.read_text()
     rows = re.findall(
         r"^([A-Z][A-Za-z0-9 ]+?)\s*&\s*([\d.{}\\a-z]+)\s*&\s*([\d.{}\\a-z]+)\s*&\s*([\d.{}\\a-z]+)", tex, re.M
@@ -167,7 +167,7 @@ def test_taxonomy_set_restricts_the_choice(ycb, no_keys, tmp_path, ycb_dir):
 
 def _render_scene(ycb_dir: Path, mesh_file: str, tmp_path: Path, pos=(0.03, -0.02)) -> dict:
     """RGB and depth of a YCB object on a table, rendered by MuJoCo, with the camera's parameters."""
-    mujoco = pytest.importorskip("mujoco")
+    import mujoco
     import trimesh
 
     zmin = trimesh.load(ycb_dir / mesh_file, force="mesh").bounds[0, 2]

@@ -130,8 +130,9 @@ def test_each_world_shows_its_own_object_at_rest(hand, objects, scene):
 @pytest.mark.slow
 def test_cpu_and_warp_backends_agree(hand, objects):
     """The same short rollout, fingers closing on an object, on mujoco.batch and MuJoCo Warp (CPU)."""
-    pytest.importorskip("mujoco_warp")
     import math
+
+    import mujoco_warp  # noqa: F401  (a hard dependency: a missing one must fail)
 
     from grit_cli.sim.scene import PhysicsConfig
     from grit_cli.task.config import ActionConfig, ResetConfig, TaskConfig
@@ -169,7 +170,8 @@ def test_cpu_and_warp_backends_agree(hand, objects):
 @pytest.mark.slow
 def test_warp_contact_overflow_is_detected(hand, objects):
     """A contact buffer too small for the scene flags the worlds instead of silently dropping contacts."""
-    pytest.importorskip("mujoco_warp")
+    import mujoco_warp  # noqa: F401  (a hard dependency: a missing one must fail)
+
     from grit_cli.sim.warp import WarpBackend
 
     scene = build_scene(hand, objects)
@@ -185,7 +187,8 @@ def test_warp_contact_overflow_is_detected(hand, objects):
 @pytest.mark.slow
 def test_warp_graph_replay_equals_eager_launches_and_falls_back_without_capture(hand, objects, monkeypatch):
     """The captured step (CUDA's path, run here on warp's CPU graphs) equals kernel-by-kernel launches."""
-    pytest.importorskip("mujoco_warp")
+    import mujoco_warp  # noqa: F401  (a hard dependency: a missing one must fail)
+
     from grit_cli.sim.warp import WarpBackend
 
     scene = build_scene(hand, objects)

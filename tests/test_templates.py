@@ -6,11 +6,10 @@ import json
 import shutil
 from pathlib import Path
 
+import mujoco  # noqa: E402
 import numpy as np
 import pytest
 from conftest import ROOT, ray_to_bodies, run_grit
-
-mujoco = pytest.importorskip("mujoco")
 
 from grit_cli.errors import GritError  # noqa: E402
 from grit_cli.hands import load_hand  # noqa: E402
