@@ -259,3 +259,46 @@ def test_w_mimic_weights_the_additive_formulations_only():
     assert RewardConfig(formulation="naive-sum").mimic_weight == 1.0
     assert RewardConfig(formulation="rdg").mimic_weight == 0.0
     assert RewardConfig(formulation="grit", w_mimic=3.0).mimic_weight == 0.0
+
+
+def test_every_formulations_total_against_hand_computed_numbers():
+    """The totals themselves, from numbers worked out by hand (not rebuilt from the terms compute returns)."""
+    s = make_state(
+        c=torch.tensor([[1.0, 1, 0]] * W),
+        n=torch.tensor([[[0.0, 0, 1]] * L] * W),  # along n_ref
+        f=torch.tensor([[5.0, 5.0, 0.0]] * W),
+        c_un=torch.tensor([[1.0, 0, 0]] * W),  # the palm on the table with 2.5 N
+        f_un=torch.tensor([[2.5, 0, 0]] * W),
+        q=torch.tensor([[0.7, 0.0, 0.5, 0.0]] * W),  # alpha_mimic = exp(-5 (0.2^2/2 + 0.3^2/2))
+    )
+    ft = make_features(x_rel=torch.tensor([[0.05, 0, 0]] * W), d_table=torch.full((W, L), 0.05))
+    a_m = math.exp(-5 * 0.065)
+    r_h = math.exp(-0.5) + 1.0  # proximity at 5 cm; both engaged links at distance 0
+    r_o = 2 * (0.5 + 1.0 + 0.5)  # two engaged links: aligned, touching, at force_ref
+    r_pen = 0.5 * 1 + 0.5 * 0.5
+    expected = {
+        "grit": r_h * 1.0 + r_o * a_m - r_pen,
+        "naive-sum": r_h + r_o - r_pen + 2.0 * a_m,
+        # r_contact 1.5 x 3 (a finger tip) + 2 x min(5 N x 0.05 s, 0.1); r_height -1 - 0.5 x 2.5 N x 0.05 s
+        "rdg": 1.5 * 3 + 0.2 - 1.0 - 0.5 * 0.125,
+        # r_goal -10 x 0.05; contacts 2 + 0.5 x 10 N x 0.05 s + 0.3 x 3 links at distance 0
+        "graspxl": -0.5 + 2 + 0.25 + 0.9,
+    }
+    for name, total in expected.items():
+        cfg = RewardConfig(formulation=name, hand_centre="palm", r_o_norm="sum",
+                           w_mimic=2.0 if name == "naive-sum" else None)  # fmt: skip
+        got = R.compute(s, ft, make_cmd(), ctx(), cfg)["total"]
+        assert got[0].item() == pytest.approx(total, rel=1e-6), name
+
+
+def test_r_o_reads_contact_normals_in_the_rotated_wrist_frame():
+    # the wrist turned +90 degrees about x: the template's normal (0, 0, 1) in the hand points along -y
+    h = math.sqrt(0.5)
+    s = make_state(
+        wrist_quat=torch.tensor([[h, h, 0, 0]] * W),
+        c=torch.tensor([[1.0, 0, 0]] * W),
+        n=torch.tensor([[[0.0, -1, 0], [0, 0, 0], [0, 0, 0]], [[0.0, 0, 1], [0, 0, 0], [0, 0, 0]]]),
+    )
+    r = R.r_o(s, make_cmd(), CFG)
+    assert r[0] == pytest.approx(0.5 * 1 + 1.0)  # aligned in the hand frame
+    assert r[1] == pytest.approx(0.5 * 0 + 1.0, abs=1e-6)  # world up is sideways in the hand
