@@ -381,3 +381,31 @@ def test_template_joint_mode_holds_the_template_under_zero_actions(hand, objects
         env.step(a)
     torch.testing.assert_close(env.q_target, env.cmd.q_ref.clamp(env.q_limits[:, 0], env.q_limits[:, 1]))
     assert (env.state.q - env.cmd.q_ref).abs().max() < 0.1
+
+
+def test_a_fallen_or_pushed_object_terminates_and_a_full_episode_times_out(hand, objects):
+    env = make_env(hand, objects[:1], ["power_sphere"], num_envs=3)
+    force(env, tax=[0, 0, 0], azimuth=[0.0, math.pi, 0.5 * math.pi], elevation=[0.5] * 3, yaw=[0.0] * 3)
+    o, rest = env.scene.index.object_qpos, float(env.obj_rest[0])
+    _, _, done, _ = env.step(torch.zeros(3, env.num_actions))
+    assert not done.any()
+    start = env.sim.get("qpos")[:, o : o + 3].clone()
+    physics = env.sim.step
+
+    def through_the_table_and_away():  # the table is a plane nothing falls off: move the object by hand
+        physics()
+        qpos = env.sim.get("qpos").clone()
+        qpos[0, o + 2] = rest - env.cfg.episode.fall_height - 0.05
+        qpos[1, o] = start[1, 0] + env.cfg.episode.max_object_xy + 0.05
+        env.sim.set("qpos", qpos, torch.tensor([True, True, False]))
+
+    env.sim.step = through_the_table_and_away
+    _, _, done, extras = env.step(torch.zeros(3, env.num_actions))
+    env.sim.step = physics
+    assert done.tolist() == [True, True, False]
+    assert not extras["time_outs"].any()  # terminations: no bootstrap of the value
+    steps = 2
+    while not done[2]:
+        _, _, done, extras = env.step(torch.zeros(3, env.num_actions))
+        steps += 1
+    assert steps == env.max_episode_length and extras["time_outs"][2]  # world 2 ran to the time limit
