@@ -184,6 +184,29 @@ def test_resume_continues_iterations_optimizer_and_normalizer(tiny_run, object_s
     assert r.returncode == 2 and "--resume" in r.stderr
 
 
+def test_resume_keeps_the_learning_rate_and_the_time_limit_stops_with_a_checkpoint(tiny_run, tmp_path: Path):
+    tmp, run, _ = tiny_run
+    copy = tmp_path / "runs" / "tiny"
+    shutil.copytree(run, copy)
+    last = copy / "checkpoints" / "model_1.pt"
+    data = torch.load(last, weights_only=False)
+    for g in data["optimizer_state_dict"]["param_groups"]:
+        g["lr"] = 1.234e-4  # as the adaptive schedule might have left it
+    torch.save(data, last)
+    # a fixed schedule from here on: the rate must be the checkpoint's, not ppo.learning_rate (5e-4)
+    r = run_grit("train-teacher", "--resume", str(copy), "--iterations", "1", "--set", 'ppo.schedule="fixed"',
+                 "--json", cwd=tmp)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert read_metrics(copy)["loss/learning_rate"][-1] == pytest.approx(1.234e-4)
+    # a time limit far below one iteration stops after the first one, saved and resumable
+    r = run_grit("train-teacher", "--resume", str(copy), "--iterations", "100", "--time-limit", "0.001",
+                 "--json", cwd=tmp)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    s = json.loads(r.stdout)
+    assert s["status"] == "stopped" and s["iterations"] == 4  # "stopped": by the time limit, not a signal
+    assert (copy / "checkpoints" / "model_3.pt").exists()
+
+
 def test_a_resume_that_fails_before_its_checkpoint_leaves_the_run_as_it_was(tiny_run, tmp_path, monkeypatch):
     from grit_cli.rl.config import TrainTeacherOptions
     from grit_cli.rl.teacher import run_train_teacher
@@ -267,8 +290,24 @@ def test_ctrl_c_saves_a_checkpoint_first(object_set: Path, tmp_path: Path):
 def test_torchrun_two_cpu_processes_on_gloo(object_set: Path, tmp_path: Path):
     if not torch.distributed.is_available() or not torch.distributed.is_gloo_available():
         pytest.skip("this torch build has no torch.distributed gloo backend")
+    # each rank records a digest of its parameters after every iteration (test-only wrapper of the CLI)
+    wrapper = tmp_path / "ranks.py"
+    wrapper.write_text(
+        "import hashlib, os, sys, torch\n"
+        "from grit_cli.rl import runner as R\n"
+        "from grit_cli.cli.main import main\n"
+        "orig = R.TeacherRunner.after_iteration\n"
+        "def after(self, it, *a, **k):\n"
+        "    ps = [p for g in self.alg.optimizer.param_groups for p in g['params']]\n"
+        "    flat = torch.cat([p.detach().reshape(-1) for p in ps]).numpy().tobytes()\n"
+        f"    open(os.path.join({str(tmp_path)!r}, f'params_{{os.environ[\"RANK\"]}}_{{it}}'), 'w')"
+        ".write(hashlib.sha256(flat).hexdigest())\n"
+        "    orig(self, it, *a, **k)\n"
+        "R.TeacherRunner.after_iteration = after\n"
+        "main(sys.argv[1:])\n"
+    )
     args = [sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_port",
-            str(29500 + os.getpid() % 1000), "-m", "grit_cli", "train-teacher", "--templates", str(TEMPLATES),
+            str(29500 + os.getpid() % 1000), str(wrapper), "train-teacher", "--templates", str(TEMPLATES),
             "--taxonomy", "power_sphere,tripod", "--objects", str(object_set), "--num-envs", "4",
             "--device", "cpu", "--iterations", "2", "--out", str(tmp_path), "--name", "dist", "--json",
             *TINY]  # fmt: skip
@@ -283,6 +322,10 @@ def test_torchrun_two_cpu_processes_on_gloo(object_set: Path, tmp_path: Path):
     c = ckpt(tmp_path / "dist", 1)
     assert c["actor_state_dict"]["obs_normalizer.count"].item() == 2 * 4 * STEPS
     assert read_metrics(tmp_path / "dist")["env_steps"].tolist() == [4 * STEPS, 2 * 4 * STEPS]
+    # after every update both ranks hold the same parameters (gradients all-reduced)
+    for it in (0, 1):
+        digests = {(tmp_path / f"params_{rank}_{it}").read_text() for rank in (0, 1)}
+        assert len(digests) == 1, f"ranks differ after iteration {it}"
 
 
 def test_episode_stats_split_success_and_mimic_by_grasp_type_and_finger_group():
@@ -304,3 +347,18 @@ def test_episode_stats_split_success_and_mimic_by_grasp_type_and_finger_group():
     means = window_means(rows, "type")
     assert means["tripod"]["success_rate"] == pytest.approx(3 / 4) and means["tripod"]["episodes"] == 4
     assert "tripod" in type_table(means)
+
+
+def test_pruning_keeps_the_latest_and_the_periodic_checkpoints_asked_for(tmp_path: Path):
+    from grit_cli.rl.run_dir import RunDir
+
+    run = RunDir(tmp_path / "r")
+    run.checkpoints_dir.mkdir(parents=True)
+    for it in (0, 10, 20, 30, 35):
+        (run.checkpoints_dir / f"model_{it}.pt").write_text("x")
+    (run.checkpoints_dir / "notes.txt").write_text("not a checkpoint")
+    doomed = run.prune(2)
+    assert sorted(p.name for p in doomed) == ["model_0.pt", "model_10.pt"]
+    assert [i for i, _ in run.checkpoints()] == [20, 30, 35] and (run.checkpoints_dir / "notes.txt").exists()
+    assert run.prune(0) and [i for i, _ in run.checkpoints()] == [35]  # 0: only the latest
+    assert run.prune(0) == [] and run.latest_checkpoint().name == "model_35.pt"
