@@ -25,6 +25,8 @@ from grit_cli.task.config import EpisodeConfig, TaskConfig
 TEMPLATES = ROOT / "taxonomies" / "shadow_hand"
 # a short episode (0.5 s grasp, 0.25 s lift, 0.25 s hold: 20 control steps) keeps CPU physics cheap
 SHORT = TaskConfig(episode=EpisodeConfig(grasp_time=0.5, lift_time=0.25, hold_time=0.25, success_hold=0.25))
+# the reference controller's timing scaled to SHORT's 10-step grasp phase, so the fingers close within it
+CLOSES_IN_TIME = ReachClosePolicy(reach_steps=8, close_after=4)
 
 
 def test_trial_list_is_every_object_taxonomy_direction_and_trial():
@@ -106,14 +108,17 @@ def test_protocol_measures_what_the_environment_reports(env_parts):
     ended: list[list[dict]] = [[] for _ in range(4)]  # per world, the episodes it finished
     step = env.step
 
+    most_links = [0.0]
+
     def recording_step(a):
         out = step(a)
+        most_links[0] = max(most_links[0], float((env.state.c * env.cmd.b).sum(-1).max()))
         for w in np.flatnonzero(out[2].numpy()):
             ended[w].append({k: float(env.last_episode[k][w]) for k in EPISODE_KEYS})
         return out
 
     env.step = recording_step
-    res = run_protocol(env, ReachClosePolicy(), trials, cfg, seed=0)
+    res = run_protocol(env, CLOSES_IN_TIME, trials, cfg, seed=0)
     c = res.columns
     queue = deal(trials["object"], env.world_object.numpy(), seed=0)
     for w in range(4):
@@ -125,6 +130,7 @@ def test_protocol_measures_what_the_environment_reports(env_parts):
             assert c["lift_height"][row] == pytest.approx(ep["lift_height"])
             assert c["mje"][row] == pytest.approx(ep["mje"], nan_ok=True)
     assert (c["lift_height"] > 0.001).any()  # the scripted grasp touches and moves the boxes
+    assert most_links[0] >= 2  # ... with the template's links: its fingers closed within the grasp phase
     assert torch.isfinite(env.get_observations()["policy"]).all()
 
 
@@ -138,7 +144,7 @@ def test_a_trial_gives_the_same_result_whatever_world_count_runs_it(env_parts):
     out = []
     for worlds in (2, 6):
         env = GraspEnv(hand, templates, objects, cfg=SHORT, num_envs=worlds, seed=0)
-        out.append(run_protocol(env, ReachClosePolicy(), trials, cfg, seed=5).columns)
+        out.append(run_protocol(env, CLOSES_IN_TIME, trials, cfg, seed=5).columns)
     a, b = out
     assert a["world"].max() == 1 and b["world"].max() > 1  # the trials really ran on other worlds
     for k in ("lift_height", "length", "success"):

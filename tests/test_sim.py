@@ -168,6 +168,48 @@ def test_cpu_and_warp_backends_agree(hand, objects):
 
 
 @pytest.mark.slow
+def test_cpu_and_warp_backends_agree_while_the_fingers_close_on_the_object(hand, objects):
+    """The scripted reach-and-close on both backends: the same links touch the object, with forces and
+    poses close (the random-action rollout above never reaches the object)."""
+    import math
+
+    import mujoco_warp  # noqa: F401  (a hard dependency: a missing one must fail)
+
+    from grit_cli.eval.policies import ReachClosePolicy
+    from grit_cli.task.config import EpisodeConfig, TaskConfig
+    from grit_cli.task.env import GraspEnv
+
+    templates = load_templates(hand, ["power_sphere", "tripod"])
+    cfg = TaskConfig(episode=EpisodeConfig(early_stop=False))
+    envs = [
+        GraspEnv(hand, templates, objects, cfg=cfg, num_envs=2, backend=b, device="cpu", seed=3)
+        for b in ("cpu", "warp")
+    ]
+    touched = []  # per backend: (steps, worlds, links), engaged links touching the object
+    for env in envs:
+        env.forced = {"tax": torch.tensor([0, 1]), "azimuth": torch.tensor([0.3, 2.0]),
+                      "elevation": torch.tensor([math.radians(70), 0.8]), "yaw": torch.zeros(2)}  # fmt: skip
+        env.reset(torch.ones(2, dtype=torch.bool))
+        env.sim.kinematics()
+        env.state, env.features = env._observe()
+        policy = ReachClosePolicy(close_after=8, reach_steps=30)
+        policy.bind(env)
+        obs, steps = env.get_observations(), []
+        for _ in range(40):
+            obs, *_ = env.step(policy(obs))
+            steps.append(env.state.c * env.cmd.b)
+        touched.append(torch.stack(steps))
+    t_c, t_w = touched
+    assert (t_c.sum(-1).amax(0) >= 2).all(), "the scripted close did not reach the object on mujoco.batch"
+    either = (t_c + t_w) > 0
+    agree = (t_c == t_w)[either].float().mean()
+    assert agree >= 0.8, f"the backends' contacts agree on {agree:.0%} of the touching (step, world, link)s"
+    s_c, s_w = envs[0].state, envs[1].state
+    assert torch.allclose(s_c.obj_pos, s_w.obj_pos, atol=5e-3)
+    assert torch.allclose(s_c.q, s_w.q, atol=5e-2)
+
+
+@pytest.mark.slow
 def test_warp_contact_overflow_is_detected(hand, objects):
     """A contact buffer too small for the scene flags the worlds instead of silently dropping contacts."""
     import mujoco_warp  # noqa: F401  (a hard dependency: a missing one must fail)
