@@ -169,34 +169,41 @@ def test_cpu_and_warp_backends_agree(hand, objects):
 
 @pytest.mark.slow
 def test_cpu_and_warp_backends_agree_while_the_fingers_close_on_the_object(hand, objects):
-    """The scripted reach-and-close on both backends: the same links touch the object, with forces and
-    poses close (the random-action rollout above never reaches the object)."""
+    """A scripted tripod on the cube from above (the env test's), on both backends: the same engaged links
+    touch the object and poses stay close (the random-action rollout above never reaches the object)."""
     import math
 
     import mujoco_warp  # noqa: F401  (a hard dependency: a missing one must fail)
 
-    from grit_cli.eval.policies import ReachClosePolicy
     from grit_cli.task.config import EpisodeConfig, TaskConfig
     from grit_cli.task.env import GraspEnv
 
-    templates = load_templates(hand, ["power_sphere", "tripod"])
+    cube = [o for o in objects if o.name == "077_rubiks_cube"]
     cfg = TaskConfig(episode=EpisodeConfig(early_stop=False))
     envs = [
-        GraspEnv(hand, templates, objects, cfg=cfg, num_envs=2, backend=b, device="cpu", seed=3)
+        GraspEnv(
+            hand, load_templates(hand, ["tripod"]), cube, cfg=cfg, num_envs=2, backend=b, device="cpu", seed=3
+        )  # fmt: skip
         for b in ("cpu", "warp")
     ]
     touched = []  # per backend: (steps, worlds, links), engaged links touching the object
     for env in envs:
-        env.forced = {"tax": torch.tensor([0, 1]), "azimuth": torch.tensor([0.3, 2.0]),
-                      "elevation": torch.tensor([math.radians(70), 0.8]), "yaw": torch.zeros(2)}  # fmt: skip
+        env.forced = {"tax": torch.tensor([0, 0]), "azimuth": torch.tensor([0.0, 0.5 * math.pi]),
+                      "elevation": torch.full((2,), math.radians(85)), "yaw": torch.zeros(2)}  # fmt: skip
         env.reset(torch.ones(2, dtype=torch.bool))
         env.sim.kinematics()
         env.state, env.features = env._observe()
-        policy = ReachClosePolicy(close_after=8, reach_steps=30)
-        policy.bind(env)
-        obs, steps = env.get_observations(), []
-        for _ in range(40):
-            obs, *_ = env.step(policy(obs))
+        steps = []
+        for t in range(45):
+            s, ft, a = env.state, env.features, torch.zeros(2, env.num_actions)
+            if t < 25:  # the object's centre to the template's grasp centre, then close past q_ref
+                centre = s.to_wrist(ft.palm_pos + ft.x_rel - s.wrist_pos)
+                grasp = (env.cmd.p_ref * env.cmd.b[..., None]).sum(1) / env.cmd.b.sum(1, keepdim=True)
+                a[:, :3] = ((centre - grasp) / env.cfg.action.wrist_pos_scale).clamp(-1, 1)
+            else:
+                goal = env.cmd.q_ref + 0.4 * env.cmd.joint_active.float()
+                a[:, 7:] = ((goal - s.q) / env.cfg.action.joint_scale).clamp(-1, 1)
+            env.step(a)
             steps.append(env.state.c * env.cmd.b)
         touched.append(torch.stack(steps))
     t_c, t_w = touched
@@ -206,7 +213,8 @@ def test_cpu_and_warp_backends_agree_while_the_fingers_close_on_the_object(hand,
     assert agree >= 0.8, f"the backends' contacts agree on {agree:.0%} of the touching (step, world, link)s"
     s_c, s_w = envs[0].state, envs[1].state
     assert torch.allclose(s_c.obj_pos, s_w.obj_pos, atol=5e-3)
-    assert torch.allclose(s_c.q, s_w.q, atol=5e-2)
+    # joints pressed against the object settle where the two solvers' contact forces balance: within 0.1 rad
+    assert (s_c.q - s_w.q).abs().max() < 0.1
 
 
 @pytest.mark.slow

@@ -362,3 +362,21 @@ def test_pruning_keeps_the_latest_and_the_periodic_checkpoints_asked_for(tmp_pat
     assert [i for i, _ in run.checkpoints()] == [20, 30, 35] and (run.checkpoints_dir / "notes.txt").exists()
     assert run.prune(0) and [i for i, _ in run.checkpoints()] == [35]  # 0: only the latest
     assert run.prune(0) == [] and run.latest_checkpoint().name == "model_35.pt"
+
+
+@pytest.mark.slow
+def test_warp_backend_through_train_and_eval_on_the_cpu_device(object_set: Path, tmp_path: Path):
+    """The GPU path's code (MuJoCo Warp, graph replay) end to end through the CLI, on warp's CPU device."""
+    r = train(tmp_path, "--iterations", "1", "--backend", "warp", "--json", objects=object_set, name="warp")
+    assert r.returncode == 0, r.stderr
+    s = json.loads(r.stdout)
+    assert s["backend"] == "warp" and s["iterations"] == 1 and s["env_steps"] == 4 * STEPS
+    short = [x for k in ("grasp_time=0.5", "lift_time=0.25", "hold_time=0.25", "success_hold=0.25")
+             for x in ("--task-set", f"episode.{k}")]  # fmt: skip
+    r = run_grit("eval", str(tmp_path / "runs" / "warp"), "--objects", str(object_set), "--backend", "warp",
+                 "--device", "cpu", "--taxonomy", "power_sphere", "--set", "protocol.directions=2",
+                 "--set", "protocol.trials=1", "--num-envs", "2", "--out", str(tmp_path / "ev"), "--json",
+                 *short, cwd=tmp_path)  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    e = json.loads(r.stdout)
+    assert e["trials"] == 2 and e["timing"]["backend"] == "warp" and 0.0 <= e["success"] <= 1.0
