@@ -152,12 +152,14 @@ def _check_range(value: Any, f: dataclasses.Field, key: str, where: str) -> None
             raise GritError(f"{what} must be {bound}, not {value!r}")
 
 
-def check_options(opts: Any) -> None:
-    """Check a command's options dataclass against its fields' ranges; errors name the flag (--num-envs)."""
+def check_options(opts: Any, flags: Mapping[str, str] | None = None) -> None:
+    """Check a command's options dataclass against its fields' ranges; errors name the flag (--num-envs,
+    or `flags[field]` where the flag is not the field's name)."""
     for f in dataclasses.fields(opts):
         v = getattr(opts, f.name)
         if v is not None and not dataclasses.is_dataclass(v):
-            _check_range(v, f, "--" + f.name.replace("_", "-"), "the options")
+            flag = (flags or {}).get(f.name, "--" + f.name.replace("_", "-"))
+            _check_range(v, f, flag, "the options")
 
 
 def _apply(cfg: T, data: Mapping[str, Any], where: str, prefix: str = "", root: type | None = None) -> T:

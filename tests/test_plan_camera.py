@@ -203,6 +203,11 @@ def test_intrinsics_that_are_not_numbers_are_one_sentence(tmp_path):
         # once passed through, and then blamed on the extrinsics ("no candidate in front of the camera")
         with pytest.raises(GritError, match=f"{flag} takes finite numbers"):
             _numbers(text, len(text.split(",")), flag)
+    from grit_cli.config import check_options
+    from grit_cli.plan.planner import PlanOptions
+
+    with pytest.raises(GritError, match="--timeout must be greater than 0, not -1"):
+        check_options(PlanOptions(timeout_s=-1.0), {"timeout_s": "--timeout"})
     f = tmp_path / "cam.json"
     f.write_text(json.dumps({"fx": "wide", "fy": 500, "cx": 320, "cy": 240}))
     with pytest.raises(GritError, match="must be numbers in pixels"):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -155,7 +156,11 @@ def test_check_fails_on_a_changed_file(tmp_path):
     "mangle, message",
     [
         (lambda s: s[: len(s) // 2], "is not valid JSON"),
-        (lambda s: s.replace('"b": [', '"b": [0, '), "'b' must be (16,)"),
+        (lambda s: s.replace('"b": [', '"b": [0, '), "'b' must have shape (16,), not (17,)"),
+        (
+            lambda s: re.sub(r'("q_ref": \[\s*)-?[0-9.e-]+', r"\1NaN", s, count=1),
+            "'q_ref' holds nan at entry 0",
+        ),
         (lambda s: s.replace('"q_ref"', '"qref"'), "has no 'q_ref'"),
     ],
 )

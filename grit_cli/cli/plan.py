@@ -9,7 +9,7 @@ import typer
 
 from grit_cli import console
 from grit_cli.cli.common import ConfigFile, Debug, Force, Json, Quiet, Set, setup
-from grit_cli.config import field_help, resolve
+from grit_cli.config import check_options, field_help, resolve
 from grit_cli.errors import GritError
 
 
@@ -103,6 +103,9 @@ def register(app: typer.Typer) -> None:
         }
         overrides = {k: v for k, v in given.items() if v is not None}
         opts = dataclasses.replace(opts, **overrides)  # run_plan checks the values
+        check_options(
+            opts, {"timeout_s": "--timeout"}
+        )  # the ranges of the fields (--timeout -1, --attempts 0)
         result = run_plan(opts, force=force)
         summary = result.summary()
         lines = []
