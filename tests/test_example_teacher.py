@@ -32,8 +32,10 @@ def test_the_example_teacher_lifts_the_brick(brick: Path, menagerie_root: Path, 
     assert r.returncode == 0, r.stderr[-2000:]
     s = json.loads(r.stdout)
     assert s["trials"] == 32  # 2 types x 8 approach directions x 2 trials
-    # the committed protocol run (docs/examples/eval_cpu_ycb6_2types) lifts it in 62 % of 480 trials
-    assert s["success"] >= 8 / 32, s["success"]
+    # the committed protocol run (docs/examples/eval_cpu_ycb6_2types) lifts it in 62 % of 480 trials; at
+    # that rate 32 trials hold 13 or more successes with 99 % probability (binomial), so fewer is a regression
+    # (these 32 are deterministic: 17 on the ycb6 build, 2026-12-18)
+    assert s["success"] >= 13 / 32, s["success"]
     assert s["precision"] > 0.8  # the lifts use the template's links
 
 
