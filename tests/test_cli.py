@@ -17,13 +17,17 @@ def test_help_lists_subcommands():
         assert s in r.stdout
 
 
-def test_info_json():
-    r = run_grit("info", "--json")
+def test_info_json(tmp_path):
+    cache = tmp_path / "kernels"
+    r = run_grit("info", "--json", env={"WARP_CACHE_PATH": str(cache)})
     assert r.returncode == 0, r.stderr
     data = json.loads(r.stdout)
     assert data["dependencies"]["mujoco"].startswith("4.")
     assert "cpu" in data["warp_devices"]
     assert set(data["artifacts"]) == {"objects", "taxonomies", "runs"}
+    # the kernel cache a cluster job can ship, where WARP_CACHE_PATH put it
+    kc = data["warp_kernel_cache"]
+    assert kc["folder"].startswith(str(cache)) and kc["env"] == "WARP_CACHE_PATH" and kc["bytes"] >= 0
 
 
 def test_bad_usage_exits_2_without_traceback():

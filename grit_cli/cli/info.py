@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib.metadata as md
 import platform
+from pathlib import Path
 
 import typer
 
@@ -54,6 +55,25 @@ def warp_devices() -> list[str]:
         return [f"unavailable ({e.__class__.__name__}: {e})"]
 
 
+def warp_kernel_cache() -> dict[str, object]:
+    """Where warp keeps its compiled kernels (WARP_CACHE_PATH moves it) and how much it holds: ship this
+    folder with a cluster job, and its first step skips the kernel compile."""
+    try:
+        import contextlib
+        import io
+
+        import warp as wp
+
+        with contextlib.redirect_stdout(io.StringIO()):  # warp resolves the folder in init
+            wp.init()
+        folder = Path(wp.config.kernel_cache_dir or "")
+    except Exception as e:
+        return {"folder": f"unavailable ({e.__class__.__name__})", "bytes": 0, "files": 0}
+    files = [p for p in folder.rglob("*") if p.is_file()] if folder.is_dir() else []
+    return {"folder": str(folder), "bytes": sum(p.stat().st_size for p in files), "files": len(files),
+            "env": "WARP_CACHE_PATH"}  # fmt: skip
+
+
 def torch_devices() -> list[str]:
     try:
         import torch
@@ -77,6 +97,7 @@ def register(app: typer.Typer) -> None:
             "platform": platform.platform(),
             "dependencies": versions(),
             "warp_devices": warp_devices(),
+            "warp_kernel_cache": warp_kernel_cache(),
             "torch_devices": torch_devices(),
             "artifacts": {
                 "objects": str(paths.objects_dir().resolve()),
@@ -88,6 +109,9 @@ def register(app: typer.Typer) -> None:
         lines += [f"  {k:<18} {v or 'not installed'}" for k, v in summary["dependencies"].items()]
         lines.append("warp devices:  " + ", ".join(summary["warp_devices"]))
         lines.append("torch devices: " + ", ".join(summary["torch_devices"]))
+        kc = summary["warp_kernel_cache"]
+        lines.append(f"warp kernels:  {kc['folder']} ({kc['bytes'] / 1e6:.1f} MB in {kc['files']} files; "
+                     "WARP_CACHE_PATH moves it)")  # fmt: skip
         lines.append("artifacts:")
         lines += [f"  {k:<11} {v}" for k, v in summary["artifacts"].items()]
         console.result(summary, "\n".join(lines))
