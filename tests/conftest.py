@@ -53,6 +53,24 @@ def menagerie_root(shared_data: Path) -> Path:
     return d
 
 
+@pytest.fixture
+def grit_inproc(monkeypatch, capsys):
+    """Run the `grit` entry point in this process (no interpreter start-up, ~5 s saved a call), for
+    commands that end before any heavy work: returns (exit code, stdout, stderr)."""
+    from grit_cli.cli.main import main
+
+    def run(*args: str, cwd: Path | None = None):
+        if cwd is not None:
+            monkeypatch.chdir(cwd)
+        capsys.readouterr()
+        with pytest.raises(SystemExit) as e:
+            main(list(args))
+        out = capsys.readouterr()
+        return e.value.code, out.out, out.err
+
+    return run
+
+
 def run_grit(*args: str, cwd: Path | None = None, env: dict | None = None) -> subprocess.CompletedProcess:
     """Run the real `grit` entry point in a subprocess and capture its output."""
     e = dict(os.environ)

@@ -44,7 +44,7 @@ def test_names_that_would_escape_or_hide_are_refused(name):
         check_name(name, "run")
 
 
-def test_object_key_and_run_name_never_leave_their_folder(tmp_path):
+def test_object_key_and_run_name_never_leave_their_folder(tmp_path, grit_inproc):
     src = tmp_path / "meshes"
     src.mkdir()
     (src / "cube.obj").write_text(
@@ -53,16 +53,16 @@ def test_object_key_and_run_name_never_leave_their_folder(tmp_path):
     (src / "manifest.json").write_text(
         json.dumps({"objects": [{"file": "cube.obj", "key": "../../escaped"}]})
     )
-    r = run_grit("assets", "--from", str(src), "--name", "mine", "-q", cwd=tmp_path)
-    assert r.returncode == 2 and "object name '../../escaped'" in r.stderr and "Traceback" not in r.stderr
+    code, _, err = grit_inproc("assets", "--from", str(src), "--name", "mine", "-q", cwd=tmp_path)
+    assert code == 2 and "object name '../../escaped'" in err and "Traceback" not in err
     assert not list(tmp_path.rglob("escaped*"))
     assert not (tmp_path / "objects" / "mine").exists()  # a failed first build leaves no empty set folder
-    r = run_grit("train-teacher", "--objects", "mine", "--name", "../../out", "--device", "cpu", cwd=tmp_path)
-    assert r.returncode == 2 and "run name '../../out'" in r.stderr, r.stderr
+    code, _, err = grit_inproc("train-teacher", "--objects", "mine", "--name", "../../out", "--device", "cpu")
+    assert code == 2 and "run name '../../out'" in err, err
     assert not (tmp_path / "runs").exists() and not (tmp_path.parent / "out").exists()
 
 
-def test_manifest_values_of_the_wrong_kind_are_one_sentence(tmp_path):
+def test_manifest_values_of_the_wrong_kind_are_one_sentence(tmp_path, grit_inproc):
     src = tmp_path / "meshes"
     src.mkdir()
     (src / "cube.obj").write_text(
@@ -74,12 +74,12 @@ def test_manifest_values_of_the_wrong_kind_are_one_sentence(tmp_path):
         ({"units": "furlongs"}, "units must be m, cm, mm or auto"),
     ):
         (src / "manifest.json").write_text(json.dumps({"objects": [{"file": "cube.obj", **entry}]}))
-        r = run_grit("assets", "--from", str(src), "--name", "mine", "-q", cwd=tmp_path)
-        assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr, r.stderr
+        code, _, err = grit_inproc("assets", "--from", str(src), "--name", "mine", "-q", cwd=tmp_path)
+        assert code == 2 and message in err and "Traceback" not in err, err
     assert not (tmp_path / "objects").exists() or not any((tmp_path / "objects").iterdir())
 
 
-def test_a_file_where_a_folder_is_expected_and_the_reverse(tmp_path):
+def test_a_file_where_a_folder_is_expected_and_the_reverse(tmp_path, grit_inproc):
     (tmp_path / "adir").mkdir()
     (tmp_path / "afile").write_text("keep")
     for args, message in (
@@ -95,8 +95,9 @@ def test_a_file_where_a_folder_is_expected_and_the_reverse(tmp_path):
             "afile is a file, not a run folder: give the folder grit distill wrote",
         ),
     ):
-        r = run_grit(*args, cwd=tmp_path)
-        assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr, (args, r.stderr)
+        code, _, err = grit_inproc(*args, cwd=tmp_path)
+        assert code == 2 and message in err and "Traceback" not in err, (args, err)
+        assert len(err.strip().splitlines()) == 1, err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["adir", "afile"]  # nothing written
     assert not any((tmp_path / "adir").iterdir()) and (tmp_path / "afile").read_text() == "keep"
 

@@ -178,15 +178,15 @@ def _toml(v):
     return json.dumps(v) if not isinstance(v, bool) else str(v).lower()
 
 
-def test_cli_options_and_overrides_fail_in_one_sentence(tmp_path):
-    from tests.conftest import run_grit
-
+def test_cli_options_and_overrides_fail_in_one_sentence(tmp_path, grit_inproc):
     for args, message in (
         (["--num-envs", "0"], "--num-envs must be greater than 0, not 0"),
         (["--taxonomy", ","], "names no grasp type"),
         (["--set", "run.keep_checkpoints=-1"], "must be zero or more"),
     ):
-        r = run_grit("train-teacher", "--objects", "nowhere", "--device", "cpu", *args, cwd=tmp_path)
-        assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr, r.stderr
-        assert len(r.stderr.strip().splitlines()) == 1
+        code, _, err = grit_inproc(
+            "train-teacher", "--objects", "nowhere", "--device", "cpu", *args, cwd=tmp_path
+        )
+        assert code == 2 and message in err and "Traceback" not in err, err
+        assert len(err.strip().splitlines()) == 1
         assert not (tmp_path / "runs").exists()

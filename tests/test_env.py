@@ -203,24 +203,23 @@ def test_success_counts_exactly_3s_of_holding(hand, objects):
 
 def test_episode_precision_and_mje_count_the_lifted_steps(hand, objects):
     """Precision = intended over all object contacts and MJE (tau_eval 0.3), both over the steps the
-    object is 5 cm up; contacts are injected into world 0's state (intended on every step, one link
-    outside the template on every other step); world 1 never touches, so its precision is undefined."""
+    object is 5 cm up; contacts are injected into world 0's state (two engaged links and one outside the
+    template on every step: precision exactly 2/3); world 1 never touches, so its precision is undefined."""
     import dataclasses
 
     from grit_cli.task.rewards import mje
 
     env = make_env(hand, objects[:1], ["tripod"], num_envs=2)
     force(env, tax=[0, 0], azimuth=[0.0, math.pi], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
-    engaged = int(torch.nonzero(env.cmd.b[0] > 0)[0])
+    engaged = [int(i) for i in torch.nonzero(env.cmd.b[0] > 0)[:2, 0]]
     outside = int(torch.nonzero(env.cmd.b[0] == 0)[0])
-    observe, calls = env._observe, [0]
+    observe = env._observe
 
     def injected():
         s, ft = observe()
         c = torch.zeros_like(s.c)
         c[0, engaged] = 1.0
-        c[0, outside] = float(calls[0] % 2)
-        calls[0] += 1
+        c[0, outside] = 1.0
         return dataclasses.replace(s, c=c), ft
 
     env._observe = injected
@@ -229,7 +228,7 @@ def test_episode_precision_and_mje_count_the_lifted_steps(hand, objects):
     def tally(t):
         s = env.state
         if float(s.obj_table[0] - env.obj_rest[0]) >= env.cfg.episode.success_height:
-            expect["intended"] += float(s.c[0, engaged])
+            expect["intended"] += float(s.c[0, engaged].sum())
             expect["all"] += float(s.c[0].sum())
             expect["mje"] += mje(s.q, env.cmd.q_ref, 0.3)
             expect["steps"] += 1
@@ -238,7 +237,7 @@ def test_episode_precision_and_mje_count_the_lifted_steps(hand, objects):
     assert expect["steps"] >= 40 and expect["all"] > expect["intended"]
     ep = env.last_episode
     assert float(ep["precision"][0]) == pytest.approx(expect["intended"] / expect["all"], rel=1e-5)
-    assert 0.5 < float(ep["precision"][0]) < 0.75
+    assert float(ep["precision"][0]) == pytest.approx(2 / 3, rel=1e-6)
     assert math.isnan(float(ep["precision"][1]))
     torch.testing.assert_close(ep["mje"], expect["mje"] / expect["steps"], rtol=1e-4, atol=1e-7)
 
