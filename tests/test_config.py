@@ -152,6 +152,16 @@ def test_signed_keys_take_negative_values_and_defaults_pass_their_own_checks():
     from grit_cli.rl.student_config import DistillConfig, DistillOptions
 
     assert resolve(ProtocolConfig, overrides=["object_yaw_deg=-30"]).object_yaw_deg == -30.0
+    # world coordinates and angles may be negative; CoACD's hull bound takes -1 for "none"
+    from grit_cli.assets.options import AssetsOptions
+    from grit_cli.plan.planner import PlanOptions
+
+    plan = resolve(PlanOptions, overrides=["object_position=[-0.1, 0.2, 0.05]", "top_rolls_deg=[-45.0]"])
+    check_options(plan)
+    assert plan.object_position == (-0.1, 0.2, 0.05) and plan.top_rolls_deg == (-45.0,)
+    assert resolve(AssetsOptions, overrides=["coacd.max_convex_hull=-1"]).coacd.max_convex_hull == -1
+    with pytest.raises(GritError, match="must be at least -1"):
+        resolve(AssetsOptions, overrides=["coacd.max_convex_hull=-2"])
     for cls in (TeacherConfig, DistillConfig, EvalConfig):
         every = [f"{k}={_toml(v)}" for k, v in _flat(to_dict(cls())).items() if v is not None]
         assert resolve(cls, overrides=every) == cls()  # every default passes its own check

@@ -80,7 +80,7 @@ def _die_with(parent: int) -> None:
     if os.getppid() != parent:  # it died before the line above
         os._exit(1)
 
-    def watch() -> None:  # elsewhere, and for a parent thread that exits before the process
+    def watch() -> None:  # where prctl is missing (not Linux): poll for the parent's death
         while os.getppid() == parent:
             time.sleep(1.0)
         os._exit(1)

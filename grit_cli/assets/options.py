@@ -10,7 +10,7 @@ import dataclasses
 from pathlib import Path
 from typing import Literal
 
-from grit_cli.config import positive
+from grit_cli.config import at_least, positive
 
 
 @dataclasses.dataclass(frozen=True)
@@ -19,7 +19,7 @@ class CoacdOptions:
 
     threshold: float = positive(0.08)
     """Concavity threshold: lower gives more, tighter hulls and a slower run."""
-    max_convex_hull: int = positive(24)
+    max_convex_hull: int = at_least(24, -1)
     """Upper bound on hulls per object after merging (-1: no bound)."""
     resolution: int = positive(2000)
     """Surface samples CoACD uses to measure concavity."""

@@ -26,7 +26,7 @@ from grit_cli.artifacts import (
     write_json_atomic,
     write_manifest,
 )
-from grit_cli.config import positive, to_dict
+from grit_cli.config import positive, signed, to_dict
 from grit_cli.errors import GritError, WorkFailed
 from grit_cli.plan import inputs as plan_inputs
 from grit_cli.plan.backends import DEFAULT_MODELS, BackendError, Redactor, find_key
@@ -60,7 +60,7 @@ class PlanOptions:
     """world->camera 4x4 (OpenCV: +z forward, +y down) as .json, .npy or text; world +z is up."""
     object_pixel: tuple[float, ...] = ()
     """u,v of a pixel on the object (default: the object nearest the image centre)."""
-    object_position: tuple[float, ...] = ()
+    object_position: tuple[float, ...] = signed(())
     """x,y,z of the object in the world, meters (overrides what depth or the default view give)."""
     mesh: Path | None = None
     """A mesh of the object (its own frame, z up): geometry for the offline planner and prompt."""
@@ -103,9 +103,9 @@ class PlanOptions:
     paper's Table I."""
     azimuths: int = positive(8)
     """Candidate approach directions around the object (360°/n apart), per elevation."""
-    elevations_deg: tuple[float, ...] = (45.0,)
+    elevations_deg: tuple[float, ...] = signed((45.0,))
     """Elevations of the side candidates above the table, degrees."""
-    top_rolls_deg: tuple[float, ...] = (0.0, 90.0)
+    top_rolls_deg: tuple[float, ...] = signed((0.0, 90.0))
     """Rolls of the top-down candidates about the approach, degrees (empty: no top-down candidate)."""
     standoff_m: float = positive(0.12)
     """Distance from the object centre at which candidate axes are drawn (at least half the object + 4 cm)."""

@@ -10,6 +10,7 @@ import numpy as np
 from PIL import Image, UnidentifiedImageError
 
 from grit_cli import console
+from grit_cli.config import signed
 from grit_cli.errors import GritError
 from grit_cli.plan import camera as cam
 from grit_cli.plan.candidates import Candidate, sample_candidates
@@ -27,10 +28,10 @@ class SceneOptions:
     extrinsics: Path | None = None
     depth_scale: float = 0.001
     object_pixel: tuple[float, ...] = ()
-    object_position: tuple[float, ...] = ()
+    object_position: tuple[float, ...] = signed(())
     azimuths: int = 8
-    elevations_deg: tuple[float, ...] = (45.0,)
-    top_rolls_deg: tuple[float, ...] = (0.0, 90.0)
+    elevations_deg: tuple[float, ...] = signed((45.0,))
+    top_rolls_deg: tuple[float, ...] = signed((0.0, 90.0))
     standoff_m: float = 0.12
     axis_length_m: float = 0.05
 
