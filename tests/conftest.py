@@ -71,6 +71,40 @@ def grit_inproc(monkeypatch, capsys):
     return run
 
 
+@pytest.fixture
+def env_fails_on_the_third_step(monkeypatch):
+    """GraspEnv.step raises RuntimeError("the physics gave up") on its third call; returns the call log."""
+    from grit_cli.task.env import GraspEnv
+
+    step, calls = GraspEnv.step, []
+
+    def fails(self, actions):
+        calls.append(1)
+        if len(calls) == 3:
+            raise RuntimeError("the physics gave up")
+        return step(self, actions)
+
+    monkeypatch.setattr(GraspEnv, "step", fails)
+    return calls
+
+
+def scripted_tripod_action(env, t: int):
+    """The reference grasp of the env tests: steps 0-24 bring the object's centre to the template's grasp
+    centre (the mean of its engaged pads), later steps close the engaged joints 0.4 rad past q_ref."""
+    import torch
+
+    s, ft = env.state, env.features
+    a = torch.zeros(env.num_envs, env.num_actions)
+    if t < 25:
+        centre = s.to_wrist(ft.palm_pos + ft.x_rel - s.wrist_pos)
+        grasp = (env.cmd.p_ref * env.cmd.b[..., None]).sum(1) / env.cmd.b.sum(1, keepdim=True)
+        a[:, :3] = ((centre - grasp) / env.cfg.action.wrist_pos_scale).clamp(-1, 1)
+    else:
+        goal = env.cmd.q_ref + 0.4 * env.cmd.joint_active.float()
+        a[:, 7:] = ((goal - s.q) / env.cfg.action.joint_scale).clamp(-1, 1)
+    return a
+
+
 def run_grit(*args: str, cwd: Path | None = None, env: dict | None = None) -> subprocess.CompletedProcess:
     """Run the real `grit` entry point in a subprocess and capture its output."""
     e = dict(os.environ)

@@ -270,20 +270,13 @@ def test_a_stopped_run_is_a_complete_artifact(teacher: Path, tmp_path: Path):
     assert (out / "s" / "student.onnx").exists() and (out / "s" / "checkpoints" / "model_0.pt").exists()
 
 
-def test_a_distill_that_fails_before_its_first_checkpoint_leaves_no_folder(teacher, tmp_path, monkeypatch):
+def test_a_distill_that_fails_before_its_first_checkpoint_leaves_no_folder(
+    teacher, tmp_path, env_fails_on_the_third_step
+):
     from grit_cli.rl.distill import run_distill
     from grit_cli.rl.student_config import DistillOptions
-    from grit_cli.task.env import GraspEnv
 
-    step, calls = GraspEnv.step, []
-
-    def fails_on_the_third_step(self, actions):
-        calls.append(1)
-        if len(calls) == 3:
-            raise RuntimeError("the physics gave up")
-        return step(self, actions)
-
-    monkeypatch.setattr(GraspEnv, "step", fails_on_the_third_step)
+    calls = env_fails_on_the_third_step
     sets = tuple(TINY[i + 1] for i, a in enumerate(TINY) if a == "--set")  # the CLI tests' small settings
     opts = DistillOptions(teacher=str(teacher), num_envs=4, device="cpu", out_dir=tmp_path / "runs", name="s",
                           bc_iterations=1, rl_iterations=0, overrides=sets)  # fmt: skip

@@ -4,6 +4,7 @@ import math
 
 import pytest
 import torch
+from conftest import scripted_tripod_action
 
 from grit_cli.assets.objectset import load_object_set
 from grit_cli.hands import load_hand
@@ -133,16 +134,7 @@ def test_scripted_tripod_from_above_touches_with_its_engaged_links(hand, objects
     touched = torch.zeros(hand.L, dtype=torch.bool)
     r_o = 0.0
     for t in range(50):
-        s, ft = env.state, env.features
-        a = torch.zeros(1, env.num_actions)
-        if t < 25:  # object centre (wrist frame) to the centroid of the template's contact points
-            centre = s.to_wrist(ft.palm_pos + ft.x_rel - s.wrist_pos)
-            grasp_centre = (env.cmd.p_ref * env.cmd.b[..., None]).sum(1) / env.cmd.b.sum(1, keepdim=True)
-            a[:, :3] = ((centre - grasp_centre) / env.cfg.action.wrist_pos_scale).clamp(-1, 1)
-        else:
-            goal = env.cmd.q_ref + 0.4 * env.cmd.joint_active.float()
-            a[:, 7:] = ((goal - s.q) / env.cfg.action.joint_scale).clamp(-1, 1)
-        _, _, done, extras = env.step(a)
+        _, _, done, extras = env.step(scripted_tripod_action(env, t))
         assert not done.any()
         touched |= env.state.c[0] > 0
         r_o = max(r_o, float(extras["log"]["/reward/r_o"]))

@@ -4,6 +4,7 @@ import mujoco
 import numpy as np
 import pytest
 import torch
+from conftest import scripted_tripod_action
 
 from grit_cli.assets.objectset import load_object_set
 from grit_cli.hands import load_hand
@@ -195,15 +196,7 @@ def test_cpu_and_warp_backends_agree_while_the_fingers_close_on_the_object(hand,
         env.state, env.features = env._observe()
         steps = []
         for t in range(45):
-            s, ft, a = env.state, env.features, torch.zeros(2, env.num_actions)
-            if t < 25:  # the object's centre to the template's grasp centre, then close past q_ref
-                centre = s.to_wrist(ft.palm_pos + ft.x_rel - s.wrist_pos)
-                grasp = (env.cmd.p_ref * env.cmd.b[..., None]).sum(1) / env.cmd.b.sum(1, keepdim=True)
-                a[:, :3] = ((centre - grasp) / env.cfg.action.wrist_pos_scale).clamp(-1, 1)
-            else:
-                goal = env.cmd.q_ref + 0.4 * env.cmd.joint_active.float()
-                a[:, 7:] = ((goal - s.q) / env.cfg.action.joint_scale).clamp(-1, 1)
-            env.step(a)
+            env.step(scripted_tripod_action(env, t))
             steps.append(env.state.c * env.cmd.b)
         touched.append(torch.stack(steps))
     t_c, t_w = touched

@@ -207,25 +207,17 @@ def test_resume_keeps_the_learning_rate_and_the_time_limit_stops_with_a_checkpoi
     assert (copy / "checkpoints" / "model_3.pt").exists()
 
 
-def test_a_resume_that_fails_before_its_checkpoint_leaves_the_run_as_it_was(tiny_run, tmp_path, monkeypatch):
+def test_a_resume_that_fails_before_its_checkpoint_leaves_the_run_as_it_was(
+    tiny_run, tmp_path, monkeypatch, env_fails_on_the_third_step
+):
     from grit_cli.rl.config import TrainTeacherOptions
     from grit_cli.rl.teacher import run_train_teacher
-    from grit_cli.task.env import GraspEnv
 
     tmp, run, _ = tiny_run
     copy = tmp_path / "runs" / "tiny"
     shutil.copytree(run, copy)
     files = lambda: {p.relative_to(copy): p.read_bytes() for p in copy.rglob("*") if p.is_file()}  # noqa: E731
     before = files()
-    step, calls = GraspEnv.step, []
-
-    def fails_on_the_third_step(self, actions):
-        calls.append(1)
-        if len(calls) == 3:
-            raise RuntimeError("the physics gave up")
-        return step(self, actions)
-
-    monkeypatch.setattr(GraspEnv, "step", fails_on_the_third_step)
     monkeypatch.chdir(tmp)
     with pytest.raises(RuntimeError, match="the physics gave up"):
         run_train_teacher(TrainTeacherOptions(resume=copy, iterations=1))
