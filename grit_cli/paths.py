@@ -52,5 +52,15 @@ def runs_dir() -> Path:
     return home() / "runs"
 
 
-def package_root() -> Path:
-    return Path(__file__).resolve().parent
+def cache_dir() -> Path:
+    """grit's cache (compiled scenes; warp's kernels too unless WARP_CACHE_PATH names another folder):
+    $GRIT_CACHE, else ~/.cache/grit. Ship it with a cluster job to skip the compiles of a cold start."""
+    return Path(os.environ.get("GRIT_CACHE") or Path.home() / ".cache" / "grit")
+
+
+def warp_cache_dir() -> Path | None:
+    """Where warp keeps compiled kernels: $WARP_CACHE_PATH, else <cache_dir>/warp when GRIT_CACHE is
+    set, else None (warp's own default, ~/.cache/warp/<version>)."""
+    if os.environ.get("WARP_CACHE_PATH"):
+        return Path(os.environ["WARP_CACHE_PATH"])
+    return Path(os.environ["GRIT_CACHE"]) / "warp" if os.environ.get("GRIT_CACHE") else None

@@ -18,6 +18,16 @@ SHARED_DATA = Path(os.environ.get("GRIT_SHARED", ROOT.parent / "shared")) / "dat
 if (SHARED_DATA / "menagerie").is_dir():
     os.environ.setdefault("MENAGERIE_ROOT", str(SHARED_DATA / "menagerie"))
 os.environ.setdefault("MUJOCO_GL", "egl")
+# compiled scenes go to a per-session folder, never the user's ~/.cache/grit; warp's kernels stay in its
+# own default folder (a fresh kernel cache costs minutes of compile)
+if "GRIT_CACHE" not in os.environ:
+    import atexit
+    import shutil
+    import tempfile
+
+    os.environ.setdefault("WARP_CACHE_PATH", str(Path.home() / ".cache" / "warp"))
+    os.environ["GRIT_CACHE"] = tempfile.mkdtemp(prefix="grit-test-cache-")
+    atexit.register(shutil.rmtree, os.environ["GRIT_CACHE"], True)
 
 
 REQUIRE_DATA = os.environ.get("GRIT_REQUIRE_DATA", "") not in ("", "0")

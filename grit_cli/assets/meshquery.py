@@ -6,36 +6,16 @@ for triangle soups, where ray parity and the divergence theorem do not.
 
 from __future__ import annotations
 
-import contextlib
 import functools
-import os
-import sys
 
 import numpy as np
 
 
-@contextlib.contextmanager
-def _quiet_stderr():
-    sys.stderr.flush()
-    saved = os.dup(2)
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 2)
-            yield
-    finally:
-        os.dup2(saved, 2)
-        os.close(saved)
-
-
 @functools.cache
 def _warp():
-    import warp as wp
+    from grit_cli.sim import warp_runtime
 
-    # warp prints its banner on stdout (which carries results); its native library also writes a
-    # "no CUDA driver" line to stderr on machines without a GPU, which says nothing about our work
-    wp.config.log_level = wp.LOG_ERROR
-    with _quiet_stderr():
-        wp.init()
+    wp = warp_runtime.init()
 
     @wp.kernel
     def closest_kernel(

@@ -40,38 +40,36 @@ def versions() -> dict[str, str | None]:
 
 
 def warp_devices() -> list[str]:
-    """Devices warp sees (cpu, cuda:N); warp's own init banner is silenced."""
+    """Devices warp sees (cpu, cuda:N)."""
     try:
-        import contextlib
-        import io
+        from grit_cli.sim import warp_runtime
 
-        import warp as wp
-
-        wp.config.log_level = wp.LOG_WARNING
-        with contextlib.redirect_stdout(io.StringIO()):  # warp prints its banner on stdout
-            wp.init()
-        return [str(d) for d in wp.get_devices()]
+        return [str(d) for d in warp_runtime.init().get_devices()]
     except Exception as e:  # warp missing or broken: report it, don't fail
         return [f"unavailable ({e.__class__.__name__}: {e})"]
 
 
+def _folder(folder: Path) -> dict[str, object]:
+    files = [p for p in folder.rglob("*") if p.is_file()] if folder.is_dir() else []
+    return {"folder": str(folder), "bytes": sum(p.stat().st_size for p in files), "files": len(files)}
+
+
 def warp_kernel_cache() -> dict[str, object]:
-    """Where warp keeps its compiled kernels (WARP_CACHE_PATH moves it) and how much it holds: ship this
-    folder with a cluster job, and its first step skips the kernel compile."""
+    """Where warp keeps its compiled kernels (WARP_CACHE_PATH or GRIT_CACHE moves it) and how much it
+    holds: ship this folder with a cluster job (`grit warmup` fills it), and its first step skips the
+    kernel compile."""
     try:
-        import contextlib
-        import io
+        from grit_cli.sim import warp_runtime
 
-        import warp as wp
-
-        with contextlib.redirect_stdout(io.StringIO()):  # warp resolves the folder in init
-            wp.init()
-        folder = Path(wp.config.kernel_cache_dir or "")
+        folder = Path(warp_runtime.init().config.kernel_cache_dir or "")
     except Exception as e:
         return {"folder": f"unavailable ({e.__class__.__name__})", "bytes": 0, "files": 0}
-    files = [p for p in folder.rglob("*") if p.is_file()] if folder.is_dir() else []
-    return {"folder": str(folder), "bytes": sum(p.stat().st_size for p in files), "files": len(files),
-            "env": "WARP_CACHE_PATH"}  # fmt: skip
+    return {**_folder(folder), "env": "WARP_CACHE_PATH"}
+
+
+def scene_cache() -> dict[str, object]:
+    """grit's compiled scenes (one .npz per hand, object set and physics settings; GRIT_CACHE moves it)."""
+    return {**_folder(paths.cache_dir() / "scenes"), "env": "GRIT_CACHE"}
 
 
 def torch_devices() -> list[str]:
@@ -98,6 +96,7 @@ def register(app: typer.Typer) -> None:
             "dependencies": versions(),
             "warp_devices": warp_devices(),
             "warp_kernel_cache": warp_kernel_cache(),
+            "scene_cache": scene_cache(),
             "torch_devices": torch_devices(),
             "artifacts": {
                 "objects": str(paths.objects_dir().resolve()),
@@ -111,7 +110,10 @@ def register(app: typer.Typer) -> None:
         lines.append("torch devices: " + ", ".join(summary["torch_devices"]))
         kc = summary["warp_kernel_cache"]
         lines.append(f"warp kernels:  {kc['folder']} ({kc['bytes'] / 1e6:.1f} MB in {kc['files']} files; "
-                     "WARP_CACHE_PATH moves it)")  # fmt: skip
+                     "WARP_CACHE_PATH or GRIT_CACHE moves it)")  # fmt: skip
+        sc = summary["scene_cache"]
+        lines.append(f"scenes:        {sc['folder']} ({sc['bytes'] / 1e6:.1f} MB in {sc['files']} files; "
+                     "GRIT_CACHE moves it)")  # fmt: skip
         lines.append("artifacts:")
         lines += [f"  {k:<11} {v}" for k, v in summary["artifacts"].items()]
         console.result(summary, "\n".join(lines))

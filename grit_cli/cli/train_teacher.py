@@ -102,6 +102,7 @@ def register(app: typer.Typer) -> None:
         templates: Annotated[
             Path | None, typer.Option("--templates", help=_H["templates"], metavar="DIR")
         ] = None,
+        warmup_only: Annotated[bool, typer.Option("--warmup-only", help=_H["warmup_only"])] = False,
         force: Force = False,
         config: ConfigFile = None,
         set_: Set = None,
@@ -116,6 +117,8 @@ def register(app: typer.Typer) -> None:
         tb/ (TensorBoard) and manifest.json. --resume RUN continues a run (iteration count,
         optimizer, normalizers); Ctrl-C saves a checkpoint first. Several GPUs:
         torchrun --nproc_per_node N -m grit_cli train-teacher ... (CPU processes use gloo).
+        --warmup-only compiles and caches what the same command needs (scene, warp kernels) and exits:
+        run it once where a job's cache is prepared, and ship GRIT_CACHE with the job.
         Config sections for --config / --set (grit_cli/rl/config.py): ppo.* (learning_rate,
         num_steps_per_env, entropy_coef, ...), network.* (actor_hidden_dims, init_std, obs_clip,
         ...), run.* (save_interval, keep_checkpoints, ...), task.* (the environment: reward, obs, ...).
@@ -152,12 +155,18 @@ def register(app: typer.Typer) -> None:
             taxonomy=tax, objects=objects, split=split, hand=hand, templates=templates, num_envs=num_envs,
             seed=seed, iterations=iterations, device=device, backend=backend, name=name or "", out_dir=out,
             resume=resume, force=force, config_file=config, overrides=(*(set_ or []), *overrides),
+            warmup_only=warmup_only,
         )  # fmt: skip
         check_options(opts)
         if name:
             paths.check_name(name, "run")
         summary = run_train_teacher(opts)
         if not distributed.from_env().is_main:
+            return
+        if warmup_only:
+            from grit_cli.rl.warmup import format_warmup
+
+            console.result(summary, format_warmup(summary))
             return
         console.result(summary, format_summary(summary))
         if summary.get("status") == "interrupted":

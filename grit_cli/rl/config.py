@@ -135,6 +135,8 @@ class TrainTeacherOptions:
     """TOML file applied on top of the base config."""
     overrides: tuple[str, ...] = ()
     """Dotted overrides applied last, e.g. ("ppo.learning_rate=3e-4",)."""
+    warmup_only: bool = False
+    """Compile and cache what this job needs (the scene, warp's kernels) and exit without training."""
 
 
 def to_rsl_rl(cfg: TeacherConfig, run_name: str = "") -> dict[str, Any]:

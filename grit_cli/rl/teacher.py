@@ -202,6 +202,10 @@ def run_train_teacher(opts: TrainTeacherOptions) -> dict[str, Any]:
     if not dist.is_main:
         console.mode.quiet, console.mode.json = True, False
     plan = plan_run(opts)
+    if opts.warmup_only:
+        from grit_cli.rl.warmup import warm_up
+
+        return warm_up(plan)
     distributed.init(dist, plan.device)
     decision = None
     if dist.is_main:

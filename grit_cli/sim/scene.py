@@ -206,7 +206,9 @@ def _base_spec(hand: HandDescription, nhull: int, cfg: PhysicsConfig) -> mujoco.
     return spec
 
 
-def _index(m: mujoco.MjModel, hand: HandDescription) -> SceneIndex:
+def scene_index(m: mujoco.MjModel, hand: HandDescription) -> SceneIndex:
+    """The addresses the task reads in a compiled scene model."""
+
     def sensors(kind: str):
         adr, link = [], []
         for l, bodies in enumerate(hand.link_bodies):
@@ -259,7 +261,7 @@ def build_scene(hand: HandDescription, objects: Sequence, cfg: PhysicsConfig | N
     return Scene(
         master=master,
         fields=per_object_fields(master, models, master.geom_bodyid == master.body(OBJECT_BODY).id),
-        index=_index(master, hand),
+        index=scene_index(master, hand),
         nhull=nhull,
         object_names=tuple(o.name for o in objects),
         physics=cfg,

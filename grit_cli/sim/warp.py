@@ -14,7 +14,6 @@ the warp arrays, updated in place, so no step synchronizes the host.
 from __future__ import annotations
 
 import contextlib
-import io
 import os
 import warnings
 
@@ -43,12 +42,11 @@ class WarpBackend(Backend):
     ):
         super().__init__(master, fields, nworld, nsubsteps)
         import mujoco_warp as mjw
-        import warp as wp
 
+        from grit_cli.sim import warp_runtime
+
+        wp = warp_runtime.init()
         self.mjw, self.wp = mjw, wp
-        wp.config.log_level = wp.LOG_WARNING  # no per-module load lines (warp 1.19 has no config.quiet)
-        with contextlib.redirect_stdout(io.StringIO()):
-            wp.init()
         self.wp_device = wp.get_device(device)
         self.device = (
             torch.device("cuda", self.wp_device.ordinal) if self.wp_device.is_cuda else torch.device("cpu")

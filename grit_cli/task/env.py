@@ -19,7 +19,8 @@ from tensordict import TensorDict
 
 from grit_cli.hands.description import HandDescription
 from grit_cli.sim.backend import Backend
-from grit_cli.sim.scene import Scene, build_scene
+from grit_cli.sim.scene import Scene
+from grit_cli.sim.scene_cache import cached_scene
 from grit_cli.task import observations as O
 from grit_cli.task import rewards as R
 from grit_cli.task.command import GraspCommand, TemplateTable
@@ -118,7 +119,7 @@ class GraspEnv:
         self.obs_groups = dict(obs_groups or {})
         self.hand = hand
         self.objects = list(objects)
-        self.scene = build_scene(hand, self.objects, self.cfg.physics)
+        self.scene = cached_scene(hand, self.objects, self.cfg.physics)
         ep = self.cfg.episode
         nsub = round(ep.control_dt / self.cfg.physics.timestep)
         if abs(nsub * self.cfg.physics.timestep - ep.control_dt) > 1e-9 or nsub < 1:
