@@ -358,7 +358,16 @@ def test_pruning_keeps_the_latest_and_the_periodic_checkpoints_asked_for(tmp_pat
 
 @pytest.mark.slow
 def test_warp_backend_through_train_and_eval_on_the_cpu_device(object_set: Path, tmp_path: Path):
-    """The GPU path's code (MuJoCo Warp, graph replay) end to end through the CLI, on warp's CPU device."""
+    """The GPU path's code (MuJoCo Warp, graph replay) end to end through the CLI, on warp's CPU device,
+    after --warmup-only compiled everything the same command and its eval need."""
+    w = train(tmp_path, "--warmup-only", "--backend", "warp", "--json", objects=object_set, name="warp")
+    assert w.returncode == 0, w.stderr
+    warm = json.loads(w.stdout)
+    assert not (tmp_path / "runs" / "warp").exists()  # nothing of a run is written
+    assert warm["backend"] == "warp" and Path(warm["scene_cache"]).is_file()
+    kernels = Path(warm["kernel_cache"])
+    compiled = sorted(p for p in kernels.rglob("*") if p.is_file())
+    assert len(compiled) == warm["kernel_cache_files"] > 0
     r = train(tmp_path, "--iterations", "1", "--backend", "warp", "--json", objects=object_set, name="warp")
     assert r.returncode == 0, r.stderr
     s = json.loads(r.stdout)
@@ -372,3 +381,6 @@ def test_warp_backend_through_train_and_eval_on_the_cpu_device(object_set: Path,
     assert r.returncode == 0, r.stderr
     e = json.loads(r.stdout)
     assert e["trials"] == 2 and e["timing"]["backend"] == "warp" and 0.0 <= e["success"] <= 1.0
+    assert (
+        sorted(p for p in kernels.rglob("*") if p.is_file()) == compiled
+    )  # training and eval compiled nothing new
