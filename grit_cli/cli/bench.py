@@ -54,6 +54,33 @@ def register(app: typer.Typer) -> None:
             write_json_atomic(out, rows)
         console.result({"rows": rows}, table(rows))
 
+    @bench.command("plan-depth")
+    def plan_depth(
+        mesh_dir: Annotated[
+            Path, typer.Option("--mesh-dir", help="Meshes with a manifest.json (names, files, categories).")
+        ],
+        only: Annotated[list[str] | None, typer.Option("--only", help="Only this object (repeat).")] = None,
+        out: Annotated[
+            Path | None, typer.Option(help="Also write the rows and summary as JSON here.")
+        ] = None,
+        quiet: Quiet = False,
+        json_output: Json = False,
+        debug: Debug = False,
+    ) -> None:
+        """How well grit plan measures objects from one rendered RGB-D view, against their meshes."""
+        import dataclasses
+
+        from grit_cli.artifacts import write_json_atomic
+        from grit_cli.bench.plan_depth import format_summary, run_plan_depth_bench, summary
+
+        setup(quiet, json_output, debug)
+        paths.check_file_out(out, "--out")
+        rows = run_plan_depth_bench(mesh_dir, tuple(only or ()))
+        result = {"summary": summary(rows), "rows": [dataclasses.asdict(r) for r in rows]}
+        if out:
+            write_json_atomic(out, result)
+        console.result(result, format_summary(result["summary"]))
+
     @bench.command("grip")
     def grip(
         objects: Annotated[str, typer.Option(help="Object set: a name under objects/ or a folder.")] = "ycb6",
