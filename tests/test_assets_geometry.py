@@ -132,3 +132,37 @@ def test_surface_samples_spread_with_outward_normals():
 
     nearest = cKDTree(p).query(p, k=2)[0][:, 1]
     assert nearest.min() > 0.3 * np.sqrt(4 * np.pi * 0.04**2 / 512)
+
+
+def test_farthest_points_are_the_greedy_farthest_point_set():
+    from scipy.spatial.distance import cdist
+
+    from grit_cli.pointcloud import farthest_points
+
+    pts = np.random.default_rng(3).normal(size=(3000, 3))
+    idx = farthest_points(pts, 50, start=7)
+    assert len(set(idx.tolist())) == 50 and 7 in idx
+    chosen = pts[idx]
+    # greedy farthest-point sampling: every point lies within the smallest spacing of the chosen ones
+    # (each pick was the farthest point from those before it), and the farthest point overall is chosen
+    spacing = cdist(chosen, chosen)[np.triu_indices(50, 1)].min()
+    assert cdist(pts, chosen).min(axis=1).max() <= spacing + 1e-12
+    assert np.argmax(np.linalg.norm(pts - pts[7], axis=1)) in idx
+    assert (farthest_points(pts[:10], 50) == np.arange(10)).all()  # fewer points than asked: all of them
+
+
+def test_table_plane_from_a_noisy_scene():
+    from grit_cli.pointcloud import segment_plane
+
+    rng = np.random.default_rng(0)
+    table = np.c_[rng.uniform(-0.3, 0.3, (4000, 2)), rng.normal(0.0, 0.001, 4000)]
+    box = rng.uniform([-0.03, -0.03, 0.0], [0.03, 0.03, 0.1], (800, 3))
+    tilt = trimesh.transformations.rotation_matrix(0.3, [1, 0, 0])[:3, :3]
+    pts = np.concatenate([table, box]) @ tilt.T + [0.0, 0.0, 0.7]
+    n, p0, inliers = segment_plane(pts, threshold=0.005, seed=0)
+    assert abs(n @ (tilt @ [0, 0, 1])) == pytest.approx(1.0, abs=1e-3)
+    assert abs((p0 - [0.0, 0.0, 0.7]) @ n) < 1e-3
+    assert inliers[:4000].mean() > 0.99 and inliers[4000:].mean() < 0.1
+    again = segment_plane(pts, threshold=0.005, seed=0)
+    assert np.array_equal(again[2], inliers)  # seeded: the same plane every run
+    assert segment_plane(pts[:2], threshold=0.005) is None

@@ -51,8 +51,14 @@ def test_backprojection_inverts_projection():
     pts_w = pts_c @ cam.camera_to_world[:3, :3].T + cam.camera_to_world[:3, 3]
     uv, z = cam.project(pts_w)
     v, u = np.mgrid[0:48, 0:64]
-    np.testing.assert_allclose(uv, np.c_[u.ravel(), v.ravel()], atol=1e-8)
-    np.testing.assert_allclose(z, depth.ravel(), atol=1e-9)
+    # open3d back-projects float32 depth, as a depth sensor delivers it: 1e-7 relative
+    np.testing.assert_allclose(uv, np.c_[u.ravel(), v.ravel()], atol=1e-4)
+    np.testing.assert_allclose(z, depth.ravel(), rtol=1e-6)
+    holes = depth.copy()
+    holes[3, 5], holes[7, 9] = 0.0, np.nan  # pixels without depth stay in place, as NaN points
+    pts = cam.backproject(holes)
+    assert pts.shape == (48, 64, 3) and np.isnan(pts[3, 5]).all() and np.isnan(pts[7, 9]).all()
+    assert np.isfinite(pts).all(axis=-1).sum() == 48 * 64 - 2
     np.testing.assert_allclose(invert_rigid(T) @ T, np.eye(4), atol=1e-12)
 
 

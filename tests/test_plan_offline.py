@@ -166,41 +166,16 @@ def test_taxonomy_set_restricts_the_choice(ycb, no_keys, tmp_path, ycb_dir):
 
 
 def _render_scene(ycb_dir: Path, mesh_file: str, tmp_path: Path, pos=(0.03, -0.02)) -> dict:
-    """RGB and depth of a YCB object on a table, rendered by MuJoCo, with the camera's parameters."""
-    import mujoco
-    import trimesh
+    """RGB and depth of a YCB object on a table, rendered by MuJoCo, with the camera's parameters
+    (the scene of grit bench plan-depth)."""
+    from grit_cli.bench.plan_depth import render_on_table
 
-    zmin = trimesh.load(ycb_dir / mesh_file, force="mesh").bounds[0, 2]
-    w, h = 320, 240
-    xml = f"""<mujoco><asset><mesh name="m" file="{ycb_dir / mesh_file}"/></asset>
-      <visual><global offwidth="{w}" offheight="{h}"/></visual><worldbody><light pos="0 0 1.5"/>
-      <geom type="plane" size="1 1 0.01" rgba=".6 .6 .55 1"/>
-      <geom type="mesh" mesh="m" pos="{pos[0]} {pos[1]} {-zmin}" rgba=".8 .2 .15 1"/>
-      <camera name="c" mode="targetbody" target="world" pos="-0.45 -0.15 0.4" fovy="55"/>
-      </worldbody></mujoco>"""
-    model = mujoco.MjModel.from_xml_string(xml)
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
     try:
-        r = mujoco.Renderer(model, h, w)
+        return render_on_table(ycb_dir / mesh_file, tmp_path, pos)
     except Exception as e:
-        pytest.skip(f"MuJoCo offscreen rendering unavailable ({e.__class__.__name__})")
-    r.update_scene(data, "c")
-    rgb = r.render()
-    r.enable_depth_rendering()
-    r.update_scene(data, "c")
-    depth = r.render()
-    r.close()
-    f = 0.5 * h / np.tan(np.radians(55) / 2)
-    R_wc = data.cam_xmat[0].reshape(3, 3) @ np.diag([1.0, -1.0, -1.0])  # MuJoCo camera -> OpenCV axes
-    T = np.eye(4)
-    T[:3, :3], T[:3, 3] = R_wc.T, -R_wc.T @ data.cam_xpos[0]
-    img, dep, cam = tmp_path / "scene.png", tmp_path / "scene.depth.npy", tmp_path / "scene.camera.json"
-    Image.fromarray(rgb).save(img)
-    np.save(dep, depth.astype(np.float32))
-    intr = {"fx": f, "fy": f, "cx": (w - 1) / 2, "cy": (h - 1) / 2}
-    cam.write_text(json.dumps({**intr, "world_to_camera": T.tolist()}))
-    return {"image": img, "depth": depth, "intrinsics": intr, "camera": cam, "pos": pos}
+        if "gl" in str(e).lower() or "render" in e.__class__.__name__.lower():
+            pytest.skip(f"MuJoCo offscreen rendering unavailable ({e.__class__.__name__})")
+        raise
 
 
 def test_depth_image_gives_the_objects_size_and_position(ycb_dir, ycb, tmp_path, no_keys):

@@ -98,8 +98,11 @@ def _reduce(pts: np.ndarray, max_vertices: int) -> np.ndarray | None:
         cand = cand[ConvexHull(cand).vertices]
     except QhullError:
         cand = pts
-    if len(cand) > max_vertices:
-        cand = _farthest_points(cand, max_vertices)
+    if len(cand) > max_vertices:  # farthest points, seeded by the one farthest from the centroid
+        from grit_cli.pointcloud import farthest_points
+
+        far = int(np.argmax(np.linalg.norm(cand - cand.mean(0), axis=1)))
+        cand = cand[farthest_points(cand, max_vertices, start=far)]
     try:
         return cand[ConvexHull(cand).vertices]
     except QhullError:
@@ -110,17 +113,6 @@ def hull_width(vertices: np.ndarray, normals: np.ndarray) -> float:
     """Smallest width of a convex body over its face normals."""
     proj = vertices @ normals.T
     return float((proj.max(axis=0) - proj.min(axis=0)).min())
-
-
-def _farthest_points(pts: np.ndarray, k: int) -> np.ndarray:
-    """Farthest-point subset, seeded by the point farthest from the centroid."""
-    idx = [int(np.argmax(np.linalg.norm(pts - pts.mean(0), axis=1)))]
-    d = np.linalg.norm(pts - pts[idx[0]], axis=1)
-    for _ in range(k - 1):
-        i = int(np.argmax(d))
-        idx.append(i)
-        d = np.minimum(d, np.linalg.norm(pts - pts[i], axis=1))
-    return pts[idx]
 
 
 def clean_hulls(parts: list[Hull], max_vertices: int) -> tuple[list[Hull], float]:

@@ -86,15 +86,8 @@ def build_grid(surface: trimesh.Trimesh, opts: GridOptions) -> Grid:
 
 def sample_surface(surface: trimesh.Trimesh, n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """`n` well-spread surface points with outward normals: farthest-point subset of 8n samples."""
+    from grit_cli.pointcloud import farthest_points
+
     pts, face = trimesh.sample.sample_surface(surface, 8 * n, seed=seed)
-    pts = np.asarray(pts, np.float64)
-    normals = surface.face_normals[face]
-    idx = np.empty(n, np.int64)
-    idx[0] = 0
-    d2 = ((pts - pts[0]) ** 2).sum(axis=1)
-    diff = np.empty_like(pts)
-    for k in range(1, n):
-        idx[k] = int(np.argmax(d2))
-        np.subtract(pts, pts[idx[k]], out=diff)
-        np.minimum(d2, np.einsum("ij,ij->i", diff, diff), out=d2)
-    return pts[idx].astype(np.float32), normals[idx].astype(np.float32)
+    idx = farthest_points(np.asarray(pts, np.float64), n, start=0)
+    return np.asarray(pts)[idx].astype(np.float32), surface.face_normals[face][idx].astype(np.float32)

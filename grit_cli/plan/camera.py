@@ -67,11 +67,11 @@ class Camera:
         return np.stack([u, v], axis=1), z
 
     def backproject(self, depth: np.ndarray) -> np.ndarray:
-        """Camera-frame points (H, W, 3) of a depth image in meters (z along the optical axis)."""
-        h, w = depth.shape
-        v, u = np.mgrid[0:h, 0:w].astype(float)
-        z = depth.astype(float)
-        return np.stack([(u - self.cx) * z / self.fx, (v - self.cy) * z / self.fy, z], axis=-1)
+        """Camera-frame points (H, W, 3) of a depth image in meters (z along the optical axis); NaN where
+        a pixel has no depth."""
+        from grit_cli.pointcloud import backproject
+
+        return backproject(depth, self.fx, self.fy, self.cx, self.cy)
 
     def ray_world(self, u: float, v: float) -> np.ndarray:
         """Unit direction (world) of the ray through pixel (u, v)."""

@@ -15,12 +15,14 @@ import numpy as np
 from scipy import ndimage
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
+from grit_cli import pointcloud
 from grit_cli.errors import GritError
 from grit_cli.plan.camera import Camera
 
 UP = np.array([0.0, 0.0, 1.0])
 MESH_SAMPLES = 3000
 _AXIS_COS = np.cos(np.radians(18.0))  # a normal this close to a principal axis counts as a flat face
+PLANE_THRESHOLD = 0.008  # m: RANSAC inlier distance of the table plane
 
 
 @dataclasses.dataclass(frozen=True)
@@ -139,15 +141,9 @@ def shape_tags(g: ObjectGeometry) -> dict[str, float]:
     }
 
 
-def _normals(points: np.ndarray, tree: cKDTree, k: int) -> np.ndarray:
-    _, idx = tree.query(points, k=k)
-    nb = points[idx] - points[idx].mean(axis=1, keepdims=True)
-    _, vecs = np.linalg.eigh(np.einsum("nki,nkj->nij", nb, nb))
-    return vecs[:, :, 0]  # the direction of least variance
-
-
 def _curvature(points: np.ndarray, normals: np.ndarray, tree: cKDTree, k: int) -> np.ndarray:
-    """Per-point mean |dn| / |dp| over the k nearest neighbours (sign-free normals), in 1/m."""
+    """Per-point mean |dn| / |dp| over the k nearest neighbours (sign-free normals), in 1/m. open3d has
+    no curvature of this kind (normal change per distance), so the neighbours come from scipy's tree."""
     d, idx = tree.query(points, k=k + 1)
     d, idx = d[:, 1:], idx[:, 1:]
     n0 = normals[:, None, :]
@@ -194,7 +190,7 @@ def from_points(
         axes[:, 2] *= -1
     tree = cKDTree(p)
     k = min(12, len(p) - 1)
-    n = _normals(p, tree, k)
+    n = pointcloud.normals(p, k)
     kappa = float(np.nanmedian(_curvature(p, n, tree, k)))
     planarity = float(np.mean(np.max(np.abs(n @ axes), axis=1) > _AXIS_COS))
     try:
@@ -267,31 +263,6 @@ class DepthObject:
     frame: str  # "world" (extrinsics given), "table" (derived from the plane) or "camera"
 
 
-def fit_plane(points: np.ndarray, threshold: float = 0.008, iters: int = 300, seed: int = 0):
-    """RANSAC plane (unit normal n, point p0) of a point cloud and its inlier mask, or None."""
-    rng = np.random.default_rng(seed)
-    sample = points[rng.choice(len(points), size=min(len(points), 4000), replace=False)]
-    best, best_count = None, 0
-    for _ in range(iters):
-        a, b, c = sample[rng.choice(len(sample), 3, replace=False)]
-        n = np.cross(b - a, c - a)
-        norm = np.linalg.norm(n)
-        if norm < 1e-9:
-            continue
-        n /= norm
-        count = int(np.sum(np.abs((sample - a) @ n) < threshold))
-        if count > best_count:
-            best, best_count = (n, a), count
-    if best is None:
-        return None
-    n, a = best
-    inl = np.abs((points - a) @ n) < threshold
-    q = points[inl]
-    p0 = q.mean(axis=0)
-    n = np.linalg.svd(q - p0, full_matrices=False)[2][-1]  # least-squares refit on the inliers
-    return n, p0, np.abs((points - p0) @ n) < threshold
-
-
 def segment_depth(
     depth: np.ndarray,
     camera: Camera,
@@ -308,7 +279,7 @@ def segment_depth(
         raise GritError("the depth image has fewer than 100 valid pixels: check its units (--depth-scale)")
     P = camera.backproject(np.where(valid, depth, 0.0))
     seed_px = pixel if pixel is not None else ((w - 1) / 2, (h - 1) / 2)
-    plane = fit_plane(P[valid])
+    plane = pointcloud.segment_plane(P[valid], threshold=PLANE_THRESHOLD, seed=0)
     table = None
     if plane is not None and plane[2].mean() > 0.15:
         n, p0, _ = plane
@@ -320,6 +291,8 @@ def segment_depth(
     else:  # no table in view: split the image at depth discontinuities instead
         gy, gx = np.gradient(np.where(valid, depth, 0.0))
         above = valid & (np.hypot(gx, gy) < 0.01 + 0.02 * np.where(valid, depth, 0.0))
+    # Regions of the image, not DBSCAN clusters in space: measured on the 30 YCB renders (BENCHMARKS.md),
+    # DBSCAN split a curved banana whose middle lies within the table margin from its raised tip.
     labels, count = ndimage.label(above, structure=np.ones((3, 3)))
     if count == 0:
         raise GritError("found no object in the depth image (nothing stands above the table): check --depth")
