@@ -414,12 +414,12 @@ def read_manifest(folder: str | os.PathLike, kind: ArtifactKind) -> Manifest:
     path = folder / MANIFEST_NAME
     if not path.exists():
         raise GritError(f"{folder} has no {MANIFEST_NAME}, so it is not a finished {kind.name}: {rerun}")
+    data = read_json(path, rerun)
     try:
-        data = json.loads(path.read_text())
         if not isinstance(data, dict):
             raise TypeError(f"a JSON {type(data).__name__}, not an object")
         m = Manifest.from_json(data)
-    except (json.JSONDecodeError, TypeError, ValueError, UnicodeDecodeError) as e:
+    except (TypeError, ValueError) as e:
         raise GritError(f"{path} is not a valid manifest ({e.__class__.__name__}): {rerun}") from e
     if m.artifact != kind.stage:
         raise GritError(f"{folder} was written by grit {m.artifact}, not grit {kind.stage}: check the path")
@@ -432,6 +432,24 @@ def read_manifest(folder: str | os.PathLike, kind: ArtifactKind) -> Manifest:
         if not (folder / name).exists():
             raise GritError(f"{folder / name} is missing from the {kind.name}: {rerun}")
     return m
+
+
+def read_json(path: str | os.PathLike, fix: str, what: str = "", schema: int | None = None) -> Any:
+    """The JSON in `path`, or GritError with one sentence naming the file and `fix` (the stage to rerun).
+
+    With `what` ("a run's config") the file must hold an object; with `schema`, its "schema" must be it."""
+    path = Path(path)
+    if not path.is_file():
+        raise GritError(f"{path} does not exist: {fix}")
+    try:
+        data = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise GritError(f"{path} is not valid JSON ({e.__class__.__name__}): {fix}") from None
+    if (what or schema is not None) and not isinstance(data, dict):
+        raise GritError(f"{path} is a JSON {type(data).__name__}, not {what or 'an object'}: {fix}")
+    if schema is not None and data.get("schema") != schema:
+        raise GritError(f"{path} has schema {data.get('schema')}; this grit reads schema {schema}: {fix}")
+    return data
 
 
 @contextlib.contextmanager

@@ -1,6 +1,7 @@
 """Typed configuration: dataclass defaults in code, a TOML file, then dotted `--set` overrides.
 
     cfg = resolve(TeacherConfig, config_file="exp.toml", overrides=["ppo.learning_rate=3e-4"])
+    cfg = build(TeacherConfig, stored, "runs/x/config.json")   # from a stored to_dict() form
 
 Unknown keys are errors that suggest the closest valid key; values are checked against the
 field's type. `to_dict(cfg)` is what manifests store.
@@ -181,6 +182,12 @@ def _apply(cfg: T, data: Mapping[str, Any], where: str, prefix: str = "", root: 
             changes[k] = _coerce(v, t, full, where)
             _check_range(changes[k], fields[k], full, where)
     return dataclasses.replace(cfg, **changes)
+
+
+def build(cls: type[T], data: Mapping[str, Any], where: str) -> T:
+    """A config of `cls` from plain data (a stored config's to_dict() form): the defaults, with the keys of
+    `data` checked and set as a TOML file's are; `where` names the data's source in errors."""
+    return _apply(cls(), data, where)
 
 
 def _parse_scalar(text: str) -> Any:

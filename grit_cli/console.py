@@ -11,8 +11,8 @@ import dataclasses
 import json
 import os
 import sys
-from collections.abc import Iterable, Iterator
-from typing import Any, TypeVar
+from collections.abc import Iterator
+from typing import Any
 
 from rich.console import Console
 from rich.progress import (
@@ -24,8 +24,6 @@ from rich.progress import (
     TimeElapsedColumn,
     TimeRemainingColumn,
 )
-
-T = TypeVar("T")
 
 
 @dataclasses.dataclass
@@ -94,12 +92,3 @@ def progress(description: str, total: int | None) -> Iterator[Any]:
             bar.update(task, advance=n, status=status)
 
         yield advance
-
-
-def track(items: Iterable[T], description: str, total: int | None = None) -> Iterator[T]:
-    items = list(items) if total is None and not hasattr(items, "__len__") else items
-    n = total if total is not None else len(items)  # type: ignore[arg-type]
-    with progress(description, n) as advance:
-        for x in items:
-            yield x
-            advance()

@@ -21,10 +21,3 @@ class WorkFailed(GritError):
 
     def __init__(self, message: str):
         super().__init__(message, exit_code=EXIT_FAILURE)
-
-
-class NotYetAvailable(GritError):
-    """A subcommand whose implementation has not landed yet (exit code 2)."""
-
-    def __init__(self, command: str, what: str):
-        super().__init__(f"grit {command} is not available in this version: {what}", exit_code=EXIT_USAGE)

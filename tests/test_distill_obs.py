@@ -166,10 +166,7 @@ def test_history_window_is_exactly_the_last_k_steps(tiny_ycb_set, menagerie_root
         old = [torch.zeros(env.num_envs, A)] * (k - len(last))  # before the first step: the start frame
         assert torch.allclose(h[..., 2 * D :], torch.stack(old + last, dim=1)), f"step {t}"
     # a world that starts a new episode forgets the old one
-    mask = torch.tensor([True, False])
-    env.reset(mask)
-    env.sim.kinematics()
-    env.state, env.features = env._observe()
+    env.start(torch.tensor([True, False]))
     h = window()
     assert torch.equal(h[0], h[0, -1:].expand(k, -1)) and (h[0, :, 2 * D :] == 0).all()
     assert (h[1, :, 2 * D :] > 0).all(), "the other world keeps its episode's frames"

@@ -10,6 +10,7 @@ from grit_cli.assets.objectset import load_object_set
 from grit_cli.hands import load_hand
 from grit_cli.task.config import EpisodeConfig, ObservationConfig, TaskConfig
 from grit_cli.task.env import GraspEnv
+from grit_cli.task.protocol import TrialStart
 from grit_cli.taxonomy.templates import load_templates
 
 
@@ -30,13 +31,12 @@ def make_env(hand, objects, names="all", num_envs=4, cfg=None, seed=0):
 
 
 def force(env, **values):
-    env.forced = {
-        k: torch.as_tensor(v, dtype=torch.long if k in ("tax", "trial") else torch.float32)
+    """Start every world on the trial `values` (TrialStart's fields, as lists) fix."""
+    env.next_trials(TrialStart(**{
+        k: torch.as_tensor(v, dtype=torch.long if k in ("taxonomy", "key") else torch.float32)
         for k, v in values.items()
-    }
-    env.reset(torch.ones(env.num_envs, dtype=torch.bool))
-    env.sim.kinematics()
-    env.state, env.features = env._observe()
+    }))  # fmt: skip
+    env.start()
 
 
 def lift_kinematically(env, windows, on_step=None) -> int:
@@ -95,7 +95,7 @@ def test_the_baselines_observations_carry_no_grasp_type(hand, objects):
     for kind, n in widths.items():
         cfg = TaskConfig(obs=ObservationConfig(kind=kind))
         env = make_env(hand, objects[:1], ["power_sphere", "tripod"], num_envs=2, cfg=cfg)
-        force(env, tax=[0, 1], azimuth=[0.3, 0.3], elevation=[0.5, 0.5], yaw=[0.0, 0.0], trial=[0, 0])
+        force(env, taxonomy=[0, 1], azimuth=[0.3, 0.3], elevation=[0.5, 0.5], yaw=[0.0, 0.0], key=[0, 0])
         obs = env.get_observations()["policy"]
         assert obs.shape == (2, n), kind
         assert not torch.equal(env.cmd.q_ref[0], env.cmd.q_ref[1])
@@ -106,7 +106,7 @@ def test_the_baselines_observations_carry_no_grasp_type(hand, objects):
         if kind == "rdg":  # a_{t-1} leads the observation
             torch.testing.assert_close(obs[:, : env.num_actions], a)
     grit = make_env(hand, objects[:1], ["power_sphere", "tripod"], num_envs=2)
-    force(grit, tax=[0, 1], azimuth=[0.3, 0.3], elevation=[0.5, 0.5], yaw=[0.0, 0.0], trial=[0, 0])
+    force(grit, taxonomy=[0, 1], azimuth=[0.3, 0.3], elevation=[0.5, 0.5], yaw=[0.0, 0.0], key=[0, 0])
     obs = grit.get_observations()["policy"]
     assert not torch.allclose(obs[0], obs[1])  # GRIT's o_g tells the two types apart
 
@@ -116,7 +116,7 @@ def test_preshaped_reset_starts_between_the_open_hand_and_the_template(hand, obj
 
     cfg = TaskConfig(reset=ResetConfig(start="open", preshape=0.5))
     env = make_env(hand, objects, ["power_sphere", "tripod"], num_envs=2, cfg=cfg)
-    force(env, tax=[0, 1], azimuth=[0.3, 0.3], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
+    force(env, taxonomy=[0, 1], azimuth=[0.3, 0.3], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
     half = 0.5 * (env.q_open + env.cmd.q_ref)
     torch.testing.assert_close(env.state.q, half, atol=1e-4, rtol=0)
     torch.testing.assert_close(env.q_target, half)
@@ -129,7 +129,7 @@ def test_scripted_tripod_from_above_touches_with_its_engaged_links(hand, objects
     """Bring the cube to the template's grasp centre, then close the fingers past q_ref."""
     cube = [o for o in objects if o.name == "077_rubiks_cube"]
     env = make_env(hand, cube, ["tripod"], num_envs=1)
-    force(env, tax=[0], azimuth=[0.0], elevation=[math.radians(85)], yaw=[0.0])
+    force(env, taxonomy=[0], azimuth=[0.0], elevation=[math.radians(85)], yaw=[0.0])
     b = env.cmd.b[0] > 0
     touched = torch.zeros(hand.L, dtype=torch.bool)
     r_o = 0.0
@@ -150,11 +150,11 @@ def test_scripted_tripod_from_above_touches_with_its_engaged_links(hand, objects
 def test_success_needs_the_object_5cm_up_for_3s(hand, objects):
     """Lift the object kinematically: 3.5 s above 8 cm succeeds, 2 s does not, and a drop resets the timer."""
     env = make_env(hand, objects[:1], ["power_sphere"], num_envs=2)
-    force(env, tax=[0, 0], azimuth=[0.0, math.pi], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
+    force(env, taxonomy=[0, 0], azimuth=[0.0, math.pi], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
 
     def check(t):
         if t == 20 + 50:
-            assert not env._success.any(), "2.5 s of holding is not yet a success"
+            assert not env.episode.success.any(), "2.5 s of holding is not yet a success"
 
     t = lift_kinematically(env, [(20, 20 + 70), (20, 20 + 40)], check)  # steps of 0.05 s
     assert t == env.max_episode_length - 1
@@ -182,11 +182,11 @@ def test_exploded_world_is_reset_and_counted(hand, objects):
 def test_success_counts_exactly_3s_of_holding(hand, objects):
     """60 lifted steps of 0.05 s are the paper's 3 s (float32 sums of 0.05 fall short of 3.0); 59 are not."""
     env = make_env(hand, objects[:1], ["power_sphere"], num_envs=2)
-    force(env, tax=[0, 0], azimuth=[0.0, math.pi], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
+    force(env, taxonomy=[0, 0], azimuth=[0.0, math.pi], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
 
     def check(t):
         if t in (20 + 59, 20 + 60):  # the step after each window: the dropped object is below 5 cm again
-            assert env._stats["hold"][20 + 60 - t] == 0.0
+            assert env.episode.hold[20 + 60 - t] == 0.0
 
     t = lift_kinematically(env, [(20, 20 + 60), (20, 20 + 59)], check)  # steps of 0.05 s
     assert t == env.max_episode_length - 1
@@ -202,7 +202,7 @@ def test_episode_precision_and_mje_count_the_lifted_steps(hand, objects):
     from grit_cli.task.rewards import mje
 
     env = make_env(hand, objects[:1], ["tripod"], num_envs=2)
-    force(env, tax=[0, 0], azimuth=[0.0, math.pi], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
+    force(env, taxonomy=[0, 0], azimuth=[0.0, math.pi], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
     engaged = [int(i) for i in torch.nonzero(env.cmd.b[0] > 0)[:2, 0]]
     outside = int(torch.nonzero(env.cmd.b[0] == 0)[0])
     observe = env._observe
@@ -258,7 +258,7 @@ def test_success_hold_between_steps_needs_the_next_whole_step(hand, objects):
 
     ep = EpisodeConfig(grasp_time=0.25, lift_time=0.25, hold_time=0.5, success_hold=0.27, early_stop=False)
     env = make_env(hand, objects[:1], ["power_sphere"], num_envs=2, cfg=TaskConfig(episode=ep))
-    force(env, tax=[0, 0], azimuth=[0.0, math.pi], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
+    force(env, taxonomy=[0, 0], azimuth=[0.0, math.pi], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
     lift_kinematically(env, [(2, 2 + 6), (2, 2 + 5)])
     assert env.last_episode["success"].tolist() == [1.0, 0.0]
 
@@ -268,9 +268,9 @@ def test_a_keyed_trial_starts_the_same_in_any_world(hand, objects):
     does not depend on which world, batch or shard runs it. Worlds 0 and 2 hold the same object."""
     env = make_env(hand, objects, names=["tripod"], num_envs=4)
     h = env.scene.index.hand_qpos
-    force(env, azimuth=[0.5] * 4, elevation=[0.3] * 4, yaw=[0.0] * 4, trial=[11, 5, 42, 7])
+    force(env, azimuth=[0.5] * 4, elevation=[0.3] * 4, yaw=[0.0] * 4, key=[11, 5, 42, 7])
     first = env.sim.get("qpos")[:, h : h + 7].clone()
-    force(env, azimuth=[0.5] * 4, elevation=[0.3] * 4, yaw=[0.0] * 4, trial=[42, 6, 11, 8])
+    force(env, azimuth=[0.5] * 4, elevation=[0.3] * 4, yaw=[0.0] * 4, key=[42, 6, 11, 8])
     second = env.sim.get("qpos")[:, h : h + 7].clone()
     torch.testing.assert_close(first[0], second[2])
     torch.testing.assert_close(first[2], second[0])
@@ -301,7 +301,7 @@ def test_pregrasp_start_is_inside_the_mimic_margins_and_only_for_a_told_policy(h
     cfg = TaskConfig(reset=ResetConfig(start="pregrasp"))
     env = make_env(hand, objects, ["power_sphere", "tripod"], num_envs=2, cfg=cfg)
     assert TaskConfig().reset.start == "pregrasp"  # the default
-    force(env, tax=[0, 1], azimuth=[0.3, 0.3], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
+    force(env, taxonomy=[0, 1], azimuth=[0.3, 0.3], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
     err = (env.state.q - env.cmd.q_ref).abs()
     active = env.cmd.joint_active
     assert (err[~active] < 1e-3).all()  # resting digits at the template
@@ -310,11 +310,11 @@ def test_pregrasp_start_is_inside_the_mimic_margins_and_only_for_a_told_policy(h
     # the open hand's alpha_mimic for the tripod (resting fingers to curl) is far below
     open_cfg = TaskConfig(reset=ResetConfig(start="open"))
     open_env = make_env(hand, objects, ["power_sphere", "tripod"], num_envs=2, cfg=open_cfg)
-    force(open_env, tax=[0, 1], azimuth=[0.3, 0.3], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
+    force(open_env, taxonomy=[0, 1], azimuth=[0.3, 0.3], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
     assert R.alpha_mimic(open_env.state, open_env.cmd, cfg.reward)[1] < 0.5
     rdg_cfg = TaskConfig(reset=ResetConfig(start="pregrasp"), obs=ObservationConfig(kind="rdg"))
     rdg = make_env(hand, objects, ["power_sphere", "tripod"], num_envs=2, cfg=rdg_cfg)
-    force(rdg, tax=[0, 1], azimuth=[0.3, 0.3], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
+    force(rdg, taxonomy=[0, 1], azimuth=[0.3, 0.3], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
     torch.testing.assert_close(rdg.state.q, rdg.q_open.expand(2, -1), atol=1e-4, rtol=0)
 
 
@@ -323,7 +323,7 @@ def test_early_stop_ends_an_untouched_episode_when_the_grasp_phase_ends(hand, ob
 
     cfg = TaskConfig(episode=EpisodeConfig(early_stop=True))
     env = make_env(hand, objects[:1], ["power_sphere"], num_envs=2, cfg=cfg)
-    force(env, tax=[0, 0], azimuth=[0.0, math.pi], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
+    force(env, taxonomy=[0, 0], azimuth=[0.0, math.pi], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
     for t in range(env.grasp_steps):  # zero actions: the hand never reaches the object
         _, _, done, extras = env.step(torch.zeros(2, env.num_actions))
         if t < env.grasp_steps - 1:
@@ -332,7 +332,7 @@ def test_early_stop_ends_an_untouched_episode_when_the_grasp_phase_ends(hand, ob
     assert env.last_episode["length"].tolist() == [env.grasp_steps] * 2
     # without early_stop the same episodes run on
     plain = make_env(hand, objects[:1], ["power_sphere"], num_envs=2)
-    force(plain, tax=[0, 0], azimuth=[0.0, math.pi], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
+    force(plain, taxonomy=[0, 0], azimuth=[0.0, math.pi], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
     for _ in range(env.grasp_steps + 1):
         _, _, done, _ = plain.step(torch.zeros(2, plain.num_actions))
         assert not done.any()
@@ -341,13 +341,13 @@ def test_early_stop_ends_an_untouched_episode_when_the_grasp_phase_ends(hand, ob
 def test_phase_block_and_per_type_episode_sums(hand, objects):
     """obs.phase appends the grasp and lift fractions; episodes that end are summed by grasp type."""
     from grit_cli.task.config import EpisodeConfig
-    from grit_cli.task.env import TYPE_KEYS
+    from grit_cli.task.episode import TYPE_KEYS
 
     cfg = TaskConfig(obs=ObservationConfig(phase=True), episode=EpisodeConfig(early_stop=True))
     env = make_env(hand, objects[:1], ["power_sphere", "tripod"], num_envs=3, cfg=cfg)
     base = make_env(hand, objects[:1], ["power_sphere", "tripod"], num_envs=3)
     assert env.get_observations()["policy"].shape[1] == base.get_observations()["policy"].shape[1] + 2
-    force(env, tax=[0, 1, 1], azimuth=[0.0, 1.0, 2.0], elevation=[0.5, 0.5, 0.5], yaw=[0.0, 0.0, 0.0])
+    force(env, taxonomy=[0, 1, 1], azimuth=[0.0, 1.0, 2.0], elevation=[0.5, 0.5, 0.5], yaw=[0.0, 0.0, 0.0])
     for t in range(env.grasp_steps):
         obs, _, done, extras = env.step(torch.zeros(3, env.num_actions))
         if t == 9:  # 10 steps done, the next observation is at step 10 of the grasp phase
@@ -365,7 +365,7 @@ def test_template_joint_mode_holds_the_template_under_zero_actions(hand, objects
 
     cfg = TaskConfig(action=ActionConfig(joint_mode="template"))
     env = make_env(hand, objects[:1], ["tripod", "power_sphere"], num_envs=2, cfg=cfg)
-    force(env, tax=[0, 1], azimuth=[0.0, math.pi], elevation=[1.2, 1.2], yaw=[0.0, 0.0])
+    force(env, taxonomy=[0, 1], azimuth=[0.0, math.pi], elevation=[1.2, 1.2], yaw=[0.0, 0.0])
     for _ in range(10):  # the wrist backs off upwards, away from the object: nothing touches the fingers
         a = torch.zeros(2, env.num_actions)
         a[:, 2] = -0.5
@@ -376,7 +376,7 @@ def test_template_joint_mode_holds_the_template_under_zero_actions(hand, objects
 
 def test_a_fallen_or_pushed_object_terminates_and_a_full_episode_times_out(hand, objects):
     env = make_env(hand, objects[:1], ["power_sphere"], num_envs=3)
-    force(env, tax=[0, 0, 0], azimuth=[0.0, math.pi, 0.5 * math.pi], elevation=[0.5] * 3, yaw=[0.0] * 3)
+    force(env, taxonomy=[0, 0, 0], azimuth=[0.0, math.pi, 0.5 * math.pi], elevation=[0.5] * 3, yaw=[0.0] * 3)
     o, rest = env.scene.index.object_qpos, float(env.obj_rest[0])
     _, _, done, _ = env.step(torch.zeros(3, env.num_actions))
     assert not done.any()

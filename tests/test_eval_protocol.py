@@ -11,7 +11,8 @@ from conftest import ROOT
 from test_eval_support import box_asset
 
 from grit_cli.eval.policies import ReachClosePolicy, ZeroPolicy
-from grit_cli.eval.protocol import (
+from grit_cli.task.config import EpisodeConfig, TaskConfig
+from grit_cli.task.protocol import (
     ProtocolConfig,
     deal,
     make_trials,
@@ -20,7 +21,6 @@ from grit_cli.eval.protocol import (
     shard,
     world_count,
 )
-from grit_cli.task.config import EpisodeConfig, TaskConfig
 
 TEMPLATES = ROOT / "taxonomies" / "shadow_hand"
 # a short episode (0.5 s grasp, 0.25 s lift, 0.25 s hold: 20 control steps) keeps CPU physics cheap
@@ -99,7 +99,8 @@ def test_protocol_runs_every_trial_once_with_its_command(env_parts):
 
 def test_protocol_measures_what_the_environment_reports(env_parts):
     """Each trial holds the values of the episode its world ended with, in the order the worlds ran them."""
-    from grit_cli.task.env import EPISODE_KEYS, GraspEnv
+    from grit_cli.task.env import GraspEnv
+    from grit_cli.task.episode import TRIAL_KEYS
 
     hand, templates, objects = env_parts
     cfg = ProtocolConfig(directions=2, trials=2, elevation_deg=30.0)
@@ -114,7 +115,7 @@ def test_protocol_measures_what_the_environment_reports(env_parts):
         out = step(a)
         most_links[0] = max(most_links[0], float((env.state.c * env.cmd.b).sum(-1).max()))
         for w in np.flatnonzero(out[2].numpy()):
-            ended[w].append({k: float(env.last_episode[k][w]) for k in EPISODE_KEYS})
+            ended[w].append({k: float(env.last_episode[k][w]) for k in TRIAL_KEYS})
         return out
 
     env.step = recording_step

@@ -173,10 +173,11 @@ def test_wrist_tracks_a_moving_target_under_its_own_weight(hand, timestep):
 @TIMESTEPS
 def test_wrist_tracks_a_moving_target_holding_an_object(hand, timestep):
     """A free 0.4 kg cylinder held only by contacts in a squeezing medium wrap loads the wrist."""
-    from grit_cli.taxonomy.shadow_hand import DEFINITIONS
+    from grit_cli.taxonomy.definitions import builtin_definitions
     from grit_cli.taxonomy.templates import build
 
-    wrap = build(hand, next(d for d in DEFINITIONS if d.feix_id == 3))  # imagined 52 mm cylinder
+    # the imagined 52 mm cylinder of the medium wrap
+    wrap = build(hand, next(d for d in builtin_definitions(hand) if d.feix_id == 3))
     spec = _spec(hand, timestep)
     # the imagined cylinder of the wrap: 38 mm out of the palm, 65 mm towards the fingers, lying across
     # the hand (along hand y); the wrist starts at z = 0.3 with the hand frame aligned to the world

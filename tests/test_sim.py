@@ -138,6 +138,7 @@ def test_cpu_and_warp_backends_agree(hand, objects):
     from grit_cli.sim.scene import PhysicsConfig
     from grit_cli.task.config import ActionConfig, ResetConfig, TaskConfig
     from grit_cli.task.env import GraspEnv
+    from grit_cli.task.protocol import TrialStart
 
     templates = load_templates(hand, ["tripod", "power_sphere"])
     # Menagerie's gains and the paper's action law, which the tolerances below were measured with:
@@ -149,11 +150,9 @@ def test_cpu_and_warp_backends_agree(hand, objects):
         for b in ("cpu", "warp")
     ]
     for env in envs:
-        env.forced = {"tax": torch.tensor([0, 1]), "azimuth": torch.tensor([0.3, 2.0]),
-                      "elevation": torch.tensor([math.radians(80), 0.6]), "yaw": torch.zeros(2)}  # fmt: skip
-        env.reset(torch.ones(2, dtype=torch.bool))
-        env.sim.kinematics()
-        env.state, env.features = env._observe()
+        env.next_trials(TrialStart(torch.tensor([0, 1]), torch.tensor([0.3, 2.0]),
+                                   torch.tensor([math.radians(80), 0.6]), torch.zeros(2)))  # fmt: skip
+        env.start()
     gen = torch.Generator().manual_seed(0)
     for _ in range(8):
         a = torch.rand(2, envs[0].num_actions, generator=gen) * 2 - 1
@@ -178,6 +177,7 @@ def test_cpu_and_warp_backends_agree_while_the_fingers_close_on_the_object(hand,
 
     from grit_cli.task.config import EpisodeConfig, TaskConfig
     from grit_cli.task.env import GraspEnv
+    from grit_cli.task.protocol import TrialStart
 
     cube = [o for o in objects if o.name == "077_rubiks_cube"]
     cfg = TaskConfig(episode=EpisodeConfig(early_stop=False))
@@ -189,11 +189,9 @@ def test_cpu_and_warp_backends_agree_while_the_fingers_close_on_the_object(hand,
     ]
     touched = []  # per backend: (steps, worlds, links), engaged links touching the object
     for env in envs:
-        env.forced = {"tax": torch.tensor([0, 0]), "azimuth": torch.tensor([0.0, 0.5 * math.pi]),
-                      "elevation": torch.full((2,), math.radians(85)), "yaw": torch.zeros(2)}  # fmt: skip
-        env.reset(torch.ones(2, dtype=torch.bool))
-        env.sim.kinematics()
-        env.state, env.features = env._observe()
+        env.next_trials(TrialStart(torch.tensor([0, 0]), torch.tensor([0.0, 0.5 * math.pi]),
+                                   torch.full((2,), math.radians(85)), torch.zeros(2)))  # fmt: skip
+        env.start()
         steps = []
         for t in range(45):
             env.step(scripted_tripod_action(env, t))
@@ -205,7 +203,9 @@ def test_cpu_and_warp_backends_agree_while_the_fingers_close_on_the_object(hand,
     agree = (t_c == t_w)[either].float().mean()
     assert agree >= 0.8, f"the backends' contacts agree on {agree:.0%} of the touching (step, world, link)s"
     s_c, s_w = envs[0].state, envs[1].state
-    assert torch.allclose(s_c.obj_pos, s_w.obj_pos, atol=5e-3)
+    # the two solvers' contact forces differ and the grasp amplifies float differences between CPUs: 5 mm
+    # held on the Intel machine, 5.2 mm on world 1 on an AMD EPYC; within a centimetre of a 5.7 cm cube
+    assert torch.allclose(s_c.obj_pos, s_w.obj_pos, atol=1e-2)
     # joints pressed against the object settle where the two solvers' contact forces balance: within 0.1 rad
     assert (s_c.q - s_w.q).abs().max() < 0.1
 

@@ -242,17 +242,6 @@ class ObjectSet:
         sub._cache = {n: a for n, a in self._cache.items() if n in keep}
         return sub
 
-    def stacked_grids(self) -> dict[str, np.ndarray]:
-        """Every object's grid in one array each (for a per-world look-up on the GPU):
-        origin (n,3), spacing (n,), distance (n,R,R,R), closest (n,R,R,R,3), in set order."""
-        grids = [a.grid for a in self]
-        return {
-            "origin": np.stack([g.origin for g in grids]),
-            "spacing": np.array([g.spacing for g in grids]),
-            "distance": np.stack([g.distance for g in grids]),
-            "closest": np.stack([g.closest for g in grids]),
-        }
-
     def stacked_surface(self) -> tuple[np.ndarray, np.ndarray]:
         """Surface points and normals of every object, (n,N,3) each, in set order."""
         return np.stack([a.surface_points for a in self]), np.stack([a.surface_normals for a in self])

@@ -16,11 +16,10 @@ three); objects without one are `uncategorized`.
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from pathlib import Path
 
-from grit_cli.artifacts import sha256_file
+from grit_cli.artifacts import read_json, sha256_file
 from grit_cli.assets.mesh import MESH_SUFFIXES
 from grit_cli.errors import GritError
 from grit_cli.paths import check_name
@@ -72,10 +71,7 @@ def find_mesh(folder: Path) -> Path | None:
 
 def read_manifest_entries(path: Path) -> list[dict]:
     """Entries of a folder manifest, or GritError naming the file."""
-    try:
-        data = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise GritError(f"{path} is not valid JSON ({e}): fix it or remove it") from e
+    data = read_json(path, "fix it or remove it")
     entries = data.get("objects", []) if isinstance(data, dict) else data
     if not isinstance(entries, list) or not all(isinstance(e, dict) for e in entries):
         raise GritError(f'{path} must hold a list of objects under "objects" (see grit assets --help)')

@@ -24,6 +24,7 @@ import torch
 
 from grit_cli import console
 from grit_cli.config import positive
+from grit_cli.hands import DEFAULT_HAND
 from grit_cli.sim.backend import WRITE_FIELDS
 
 
@@ -31,7 +32,7 @@ from grit_cli.sim.backend import WRITE_FIELDS
 class EnvBenchOptions:
     objects: str = "ycb"
     """Object set (a name under objects/ or a folder)."""
-    hand: str = "shadow_hand"
+    hand: str = DEFAULT_HAND
     backend: str = "warp"
     """warp (MuJoCo Warp) or cpu (mujoco.batch)."""
     device: str = "cuda:0"

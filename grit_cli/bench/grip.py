@@ -25,6 +25,7 @@ import torch
 
 from grit_cli import console
 from grit_cli.config import positive
+from grit_cli.hands import DEFAULT_HAND
 from grit_cli.sim.backend import object_model
 from grit_cli.task.config import TaskConfig
 from grit_cli.task.control import closing_action, joint_targets
@@ -45,7 +46,7 @@ class GripBenchOptions:
     """Object set (a name under objects/ or a folder)."""
     only: tuple[str, ...] = ()
     """Objects of the set to use (all when empty)."""
-    hand: str = "shadow_hand"
+    hand: str = DEFAULT_HAND
     taxonomy: str | tuple[str, ...] = "all"
     masses: tuple[float, ...] = positive((0.05, 0.1, 0.2, 0.3, 0.5, 0.75, 1.13, 1.5, 2.0))
     """Object masses tried (kg); inertia scales with the mass."""

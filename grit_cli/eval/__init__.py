@@ -2,9 +2,9 @@
 taxonomy, the paper's metrics, its tables and figures, videos, shards and comparisons."""
 
 from grit_cli.eval.combine import run_compare, run_merge
-from grit_cli.eval.protocol import ProtocolConfig, run_protocol
 from grit_cli.eval.run import EvalConfig, EvalOptions, run_eval
 from grit_cli.eval.trials import Trials, read_trials
+from grit_cli.task.protocol import ProtocolConfig, run_protocol
 
 __all__ = [
     "EvalConfig",

@@ -20,8 +20,8 @@ from grit_cli.artifacts import (
 from grit_cli.errors import GritError
 from grit_cli.eval import paper, report
 from grit_cli.eval.policies import label
-from grit_cli.eval.protocol import parse_shard
 from grit_cli.eval.trials import Trials, merge, read_trials, write_trials
+from grit_cli.task.protocol import parse_shard
 
 COMPARE_MARK = "compare.md"  # only a comparison folder holds it
 

@@ -1,10 +1,11 @@
 """The paper's metrics aggregated over trials: success rate, contact precision, mean joint error.
 
-Per trial the environment measures them (grit_cli/task/env.py): success (lifted at least
+Per trial the environment measures them (grit_cli/task/episode.py): success (lifted at least
 `success_height` and held `success_hold` seconds), precision (intended / all object contacts over
 the holding steps; undefined without contact while holding) and MJE (mean over the holding steps;
-undefined if the object was never held). Here success is averaged over all trials (a diverged
-trial counts as a failure), precision and MJE over the trials where they are defined.
+undefined if the object was never held). Here every measurement MEASUREMENTS puts in the summaries
+is aggregated as it says: success and lift height over all trials (a diverged trial counts as a
+failure), precision and MJE over the trials where they are defined, failed as a count.
 """
 
 from __future__ import annotations
@@ -15,23 +16,38 @@ import math
 import numpy as np
 
 from grit_cli.eval.trials import Trials
+from grit_cli.task.episode import MEASUREMENTS
 from grit_cli.taxonomy.feix import CATEGORIES
+
+SUMMARIZED = tuple(m for m in MEASUREMENTS if m.trial and m.summary)
 
 ORACLE_TOP = 3  # the paper's oracle: the best 3 taxonomies of each category, averaged
 
 
 @dataclasses.dataclass(frozen=True)
 class Rates:
-    """Aggregates over a group of trials; rates in 0..1, NaN where no trial defines them."""
+    """Aggregates over a group of trials, read as attributes (r.success, r.n_precision, r.failed):
+    per SUMMARIZED measurement its mean (rates in 0..1, NaN where no trial defines it), with
+    n_<name> the trials that define it where it is averaged over those, or its count."""
 
     n: int
-    success: float
-    precision: float
-    n_precision: int  # trials that define precision (contact while holding)
-    mje: float
-    n_mje: int  # trials that define MJE (held at some point)
-    failed: int
-    lift_height: float
+    values: dict[str, float | int]
+
+    def __getattr__(self, name: str) -> float | int:
+        try:
+            return self.__dict__["values"][name]
+        except KeyError:
+            raise AttributeError(f"Rates has no {name!r}") from None
+
+    @classmethod
+    def empty(cls) -> Rates:
+        """The aggregates of no trial."""
+        values: dict[str, float | int] = {}
+        for m in SUMMARIZED:
+            values[m.name] = 0 if m.summary == "count" else math.nan
+            if m.summary == "rate" and m.mean == "defined":
+                values[f"n_{m.name}"] = 0
+        return cls(0, values)
 
     @property
     def ci95(self) -> tuple[float, float]:
@@ -39,7 +55,7 @@ class Rates:
         return wilson(self.success * self.n, self.n)
 
     def to_json(self) -> dict:
-        d = dataclasses.asdict(self)
+        d = {"n": self.n, **self.values}
         lo, hi = self.ci95
         d["success_ci95"] = [lo, hi]
         return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in d.items()}
@@ -73,20 +89,24 @@ def _grouped(t: Trials, codes: np.ndarray, n: int) -> list[Rates]:
         c = codes if sel is None else codes[sel]
         return np.bincount(c, weights=w, minlength=n)[:n]
 
-    p, m = t["precision"].astype(np.float64), t["mje"].astype(np.float64)
-    pm, mm = np.isfinite(p), np.isfinite(m)
-    cnt, succ = count(), count(w=t["success"].astype(np.float64))
-    pn, ps, mn, ms = count(pm), count(pm, p[pm]), count(mm), count(mm, m[mm])
-    fail, lift = count(w=t["failed"].astype(np.float64)), count(w=t["lift_height"].astype(np.float64))
-
     def div(a, b):
         return float(a / b) if b else math.nan
 
-    return [
-        Rates(int(cnt[i]), div(succ[i], cnt[i]), div(ps[i], pn[i]), int(pn[i]), div(ms[i], mn[i]), int(mn[i]),
-              int(fail[i]), div(lift[i], cnt[i]))
-        for i in range(n)
-    ]  # fmt: skip
+    cnt = count()
+    columns: dict[str, list] = {}
+    for m in SUMMARIZED:
+        x = t[m.name].astype(np.float64)
+        if m.summary == "count":
+            columns[m.name] = [int(v) for v in count(w=x)]
+        elif m.mean == "defined":
+            ok = np.isfinite(x)
+            total, defined = count(ok, x[ok]), count(ok)
+            columns[m.name] = [div(total[i], defined[i]) for i in range(n)]
+            columns[f"n_{m.name}"] = [int(v) for v in defined]
+        else:
+            total = count(w=x)
+            columns[m.name] = [div(total[i], cnt[i]) for i in range(n)]
+    return [Rates(int(cnt[i]), {k: v[i] for k, v in columns.items()}) for i in range(n)]
 
 
 def category_order(t: Trials) -> list[str]:

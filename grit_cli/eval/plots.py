@@ -101,8 +101,8 @@ def finger_panels(runs: Sequence[tuple[str, Trials]], path: Path) -> Path:
     series = []
     for label, t in runs:
         by = M.by(t, "finger_group", list(groups))
-        nan = M.Rates(0, np.nan, np.nan, 0, np.nan, 0, 0, np.nan)
-        series.append((label, [by.get(g, nan) for g in groups], None))
+        none = M.Rates.empty()
+        series.append((label, [by.get(g, none) for g in groups], None))
     for method in ("W.o BPS", "Naive sum", "Ours"):
         series.append((f"paper: {method}", [paper.TABLE_II[(g, method)] for g in groups], "paper"))
     fig, axes = plt.subplots(1, 3, figsize=(11, 3.4))

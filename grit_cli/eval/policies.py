@@ -1,7 +1,8 @@
 """What `grit eval` runs: a trained policy from a run folder, or a scripted reference controller.
 
-A policy maps the environment's observation TensorDict to actions (W, 7 + D) in [-1, 1]; one with
-memory may also offer `reset(done)` to clear the state of the worlds whose episode ended. A trained
+A policy (grit_cli.task.protocol.Policy) maps the environment's observation TensorDict to actions
+(W, 7 + D) in [-1, 1]; one with memory may also offer `reset(done)` to clear the state of the worlds
+whose episode ended. A trained
 policy comes with the task config it was trained with (observation blocks, reward formulation,
 timing), and the evaluation must reuse it. Scripted controllers (`scripted:zero`,
 `scripted:reach-close`) need no training: they are floors to compare against and let the protocol
@@ -14,29 +15,18 @@ import dataclasses
 import json
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 import torch
 
 from grit_cli.artifacts import MANIFEST_NAME, STUDENT, TEACHER, Manifest
-from grit_cli.config import _apply, to_dict
+from grit_cli.config import build, to_dict
 from grit_cli.errors import GritError
+from grit_cli.hands import DEFAULT_HAND
 from grit_cli.rl.config import upgrade_config
 from grit_cli.task.config import TaskConfig
 from grit_cli.task.control import action_for_target
 from grit_cli.task.geometry import quat_apply_inverse
-
-
-class Policy(Protocol):
-    def __call__(self, obs: Any) -> torch.Tensor: ...
-
-
-def reset_policy(policy: Any, done: torch.Tensor) -> None:
-    """Clear a recurrent policy's memory in the worlds that start a new episode."""
-    reset = getattr(policy, "reset", None)
-    if callable(reset):
-        reset(done)
-
 
 # ----------------------------------------------------------------------------- scripted controllers
 
@@ -116,7 +106,7 @@ def task_config_of(cfg: Any, where: str) -> TaskConfig:
         return cfg
     if isinstance(cfg, Mapping):
         if isinstance(cfg.get("task"), Mapping):
-            return _apply(TaskConfig(), upgrade_config(dict(cfg))["task"], where)
+            return build(TaskConfig, upgrade_config(dict(cfg))["task"], where)
         if isinstance(cfg.get("config"), Mapping):
             return task_config_of(cfg["config"], where)
     else:
@@ -193,7 +183,7 @@ def load_eval_policy(spec: str, device: str | torch.device) -> LoadedPolicy:
         return LoadedPolicy(
             SCRIPTED[name](),
             task,
-            "shadow_hand",
+            DEFAULT_HAND,
             None,
             describe("scripted", spec, spec, task),
             sha256_json(spec),
@@ -230,7 +220,7 @@ def load_eval_policy(spec: str, device: str | torch.device) -> LoadedPolicy:
     return LoadedPolicy(
         policy=policy,
         task=task,
-        hand=str(opts.get("hand") or "shadow_hand"),
+        hand=str(opts.get("hand") or DEFAULT_HAND),
         templates=Path(templates) if templates else None,
         info=describe(manifest.artifact, run.name, str(run), task, **extra),
         hash=hash_artifact(run),

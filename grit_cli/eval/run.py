@@ -31,10 +31,10 @@ from grit_cli.config import resolve, to_dict
 from grit_cli.errors import GritError
 from grit_cli.eval import report
 from grit_cli.eval.policies import LoadedPolicy, label, load_eval_policy
-from grit_cli.eval.protocol import ProtocolConfig, make_trials, parse_shard, run_protocol, shard, world_count
 from grit_cli.eval.trials import Trials, write_trials
 from grit_cli.eval.video import Recorder, VideoConfig, check_rendering, render_frames, write_mp4
 from grit_cli.task.config import TaskConfig
+from grit_cli.task.protocol import ProtocolConfig, make_trials, parse_shard, run_protocol, shard, world_count
 
 MODES = ("all", "oracle")
 

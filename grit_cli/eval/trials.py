@@ -17,8 +17,10 @@ import numpy as np
 
 from grit_cli.artifacts import EVAL, h5_stamp, open_h5
 from grit_cli.errors import GritError
+from grit_cli.task.episode import MEASUREMENTS
 
-# column -> dtype; the first block is the schedule, the second what the environment measured.
+# column -> dtype: the schedule, what the environment measured (MEASUREMENTS' trial columns: success,
+# precision, mje, lift_height, length, failed), the command read back
 COLUMNS: dict[str, Any] = {
     "index": np.int64,  # position in the full (unsharded) trial list
     "object": np.int32,  # into names["objects"]
@@ -28,12 +30,7 @@ COLUMNS: dict[str, Any] = {
     "trial": np.int32,  # randomized initial wrist position number within a direction
     "seed": np.int64,  # seed of the environment generator that drew the initial wrist position
     "world": np.int32,  # the environment world that ran it
-    "success": np.bool_,  # lifted >= success_height and held for success_hold
-    "precision": np.float32,  # intended / all object contacts while holding; NaN: no contact while holding
-    "mje": np.float32,  # the paper's mean joint error, averaged over the holding steps; NaN: never held
-    "lift_height": np.float32,  # highest object lift above its resting height (m)
-    "length": np.int16,  # control steps of the episode
-    "failed": np.bool_,  # the physics diverged (counted as unsuccessful)
+    **{m.name: m.dtype for m in MEASUREMENTS if m.trial},
     "azimuth": np.float32,  # commanded approach azimuth, read back from the environment (rad)
     "elevation": np.float32,  # commanded approach elevation (rad)
 }

@@ -1,9 +1,9 @@
 """A hand as data: its MJCF source, the D finger actuators, the L contact links and their fingerpads.
 
-    hand = load_hand("shadow_hand")      # grit_cli/hands/shadow_hand.toml
+    hand = load_hand("shadow_hand")      # grit_cli/hands/shadow_hand/hand.toml
     hand = load_hand("my_hand.toml")     # a user's hand: their MJCF plus a description file
 
-The description file (TOML) has the keys of grit_cli/hands/shadow_hand.toml: `name`, `[model]`
+The description file (TOML) has the keys of grit_cli/hands/shadow_hand/hand.toml: `name`, `[model]`
 (`menagerie` + `entry`, or `mjcf` relative to the file; `root_body`; `remove_joints`), `[wrist]`
 (`body`, `pos`, `quat`, `palm_normal`, `finger_axis`, `solref`, `solimp`), `[[actuator]]` (`key`,
 `name`) and `[[link]]` (`key`, `body`, `digit`, optional `bodies`, `pad_origin`, `pad_normal`).
@@ -26,13 +26,7 @@ from typing import Any
 import numpy as np
 
 from grit_cli.errors import GritError
-
-HANDS_DIR = Path(__file__).resolve().parent
-ROOT_JOINT = "hand_root"  # the free joint of the floating hand (its body has the same name)
-WRIST_SITE = "wrist"
-WRIST_TARGET = "wrist_target"  # the mocap body the wrist is welded to
-WRIST_WELD = "wrist_weld"
-DIGITS = ("palm", "thumb", "index", "middle", "ring", "little")
+from grit_cli.hands.registry import DEFAULT_HAND, available_hands, description_file
 
 
 @dataclasses.dataclass(frozen=True)
@@ -187,21 +181,17 @@ class HandDescription:
 # ----------------------------------------------------------------------------- loading
 
 
-def available_hands() -> list[str]:
-    """Names of the hands described in the package."""
-    return sorted(p.stem for p in HANDS_DIR.glob("*.toml"))
-
-
-def load_hand(name_or_path: str | Path = "shadow_hand") -> HandDescription:
-    """A hand by package name ("shadow_hand") or by the path of a user's description file."""
+def load_hand(name_or_path: str | Path = DEFAULT_HAND) -> HandDescription:
+    """A hand by package name (grit_cli/hands/<name>/, hands.registry) or by the path of a user's
+    description file."""
     text = str(name_or_path)
     if not text.strip():
         raise GritError(f"the hand is empty: use one of {', '.join(available_hands())} or a description file")
     p = Path(text)
     if p.suffix == ".toml" or p.exists():
         return _load(p.resolve())
-    builtin = HANDS_DIR / f"{text}.toml"
-    if not builtin.exists():
+    builtin = description_file(text)
+    if builtin is None:
         raise GritError(
             f"unknown hand '{text}': use one of {', '.join(available_hands())} "
             "or the path of a hand description file (.toml)"

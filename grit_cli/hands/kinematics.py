@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import mujoco
 import numpy as np
 
 from grit_cli.errors import GritError
-from grit_cli.hands.description import ROOT_JOINT, WRIST_SITE, WRIST_TARGET, HandDescription
+from grit_cli.hands.names import ROOT_JOINT, WRIST_SITE, WRIST_TARGET
+
+if TYPE_CHECKING:  # a description computes its kinematics through this module, not the other way round
+    from grit_cli.hands.description import HandDescription
 
 
 def actuator_ids(hand: HandDescription, model: mujoco.MjModel) -> np.ndarray:

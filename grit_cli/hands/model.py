@@ -16,12 +16,16 @@ import contextlib
 import functools
 import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
 
 from grit_cli.errors import GritError
-from grit_cli.hands.description import ROOT_JOINT, WRIST_SITE, WRIST_TARGET, WRIST_WELD, HandDescription
+from grit_cli.hands.names import ROOT_JOINT, WRIST_SITE, WRIST_TARGET, WRIST_WELD
+
+if TYPE_CHECKING:  # a description builds its model through this module, not the other way round
+    from grit_cli.hands.description import HandDescription
 
 PAD_RAY_START = 0.05  # m outside the pad origin, so the ray meets the link surface from outside
 

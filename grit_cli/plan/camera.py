@@ -13,11 +13,11 @@ extrinsics the default view looks at the world origin (where the object is assum
 from __future__ import annotations
 
 import dataclasses
-import json
 from pathlib import Path
 
 import numpy as np
 
+from grit_cli.artifacts import read_json
 from grit_cli.errors import GritError
 
 DEFAULT_HFOV_DEG = 60.0
@@ -158,18 +158,11 @@ def load_extrinsics(path: Path) -> np.ndarray:
     if path.suffix == ".npy":
         return _matrix4(np.load(path), str(path))
     if path.suffix == ".json":
-        return _pose_from_json(_read_json(path), str(path), required=True)
+        return _pose_from_json(read_json(path, "fix the file"), str(path), required=True)
     try:
         return _matrix4(np.loadtxt(path), str(path))
     except ValueError as e:
         raise GritError(f"{path} is not a 4x4 text matrix ({e}): write 16 numbers in 4 rows") from None
-
-
-def _read_json(path: Path) -> dict | list:
-    try:
-        return json.loads(Path(path).read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise GritError(f"{path} is not valid JSON ({e.__class__.__name__}): fix the file") from None
 
 
 def _pose_from_json(data, where: str, required: bool) -> np.ndarray | None:
@@ -194,7 +187,7 @@ def load_camera_file(path: Path) -> tuple[tuple[float, ...], np.ndarray | None]:
     path = Path(path)
     if not path.exists():
         raise GritError(f"camera file {path} does not exist: check the path")
-    data = _read_json(path)
+    data = read_json(path, "fix the file")
     if not isinstance(data, dict):
         raise GritError(f"{path} must be a JSON object with fx, fy, cx, cy (and optionally world_to_camera)")
     try:

@@ -4,14 +4,13 @@ read. The contract (keys, frames, schema version) is documented in grit_cli/arti
 from __future__ import annotations
 
 import datetime as _dt
-import json
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from grit_cli.artifacts import PLAN_FILE, PLAN_JSON_SCHEMA, PLAN_REQUIRED_KEYS, PLANS_FILE
+from grit_cli.artifacts import PLAN_FILE, PLAN_JSON_SCHEMA, PLAN_REQUIRED_KEYS, PLANS_FILE, read_json
 from grit_cli.errors import GritError
 from grit_cli.plan.candidates import matrix_from_quat
 from grit_cli.taxonomy.feix import BY_ID
@@ -90,10 +89,7 @@ def load_plans(path: str | Path) -> dict[str, dict[str, Any]]:
         )
     if not path.exists():
         raise GritError(f"plan file {path} does not exist: run grit plan, or check the path")
-    try:
-        data = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise GritError(f"{path} is not valid JSON ({e.__class__.__name__}): rerun grit plan") from None
+    data = read_json(path, "rerun grit plan")
     if isinstance(data, Mapping) and "plans" in data:
         if data.get("schema") != PLAN_JSON_SCHEMA:
             raise GritError(f"{path} has schema {data.get('schema')}; this grit reads {PLAN_JSON_SCHEMA}")

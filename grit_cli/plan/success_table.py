@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import json
 from pathlib import Path
 
+from grit_cli.artifacts import read_json
 from grit_cli.errors import GritError
 from grit_cli.taxonomy.feix import CATEGORIES, PAPER_NAMES, PAPER_TABLE_I, lookup
 
@@ -92,12 +92,7 @@ def load_success_table(path: Path) -> SuccessTable:
                 r = {k.strip(): (v or "").strip() for k, v in r.items() if k}
                 rows.append((r["taxonomy"], r["category"], r["success"]))
     else:
-        try:
-            data = json.loads(path.read_text())
-        except (json.JSONDecodeError, UnicodeDecodeError) as e:
-            raise GritError(
-                f"{path} is not valid JSON ({e.__class__.__name__}): fix it or pass a CSV"
-            ) from None
+        data = read_json(path, "fix it or pass a CSV")
         if not isinstance(data, dict) or not isinstance(data.get("success"), dict):
             expected = '{"schema": 1, "success": {taxonomy_slug: {category: rate}}}'
             raise GritError(f"{path} has no 'success' object: expected {expected}")

@@ -12,7 +12,7 @@ import dataclasses
 from pathlib import Path
 from typing import Any, Literal
 
-from grit_cli.config import _apply, positive, to_dict
+from grit_cli.config import build, positive, to_dict
 from grit_cli.task.config import TaskConfig
 
 RSL_RL_VERSION = "5.5.1"  # the config keys below are those of rsl-rl-lib 5.x
@@ -174,7 +174,7 @@ def to_rsl_rl(cfg: TeacherConfig, run_name: str = "") -> dict[str, Any]:
 
 def from_dict(data: dict[str, Any], where: str) -> TeacherConfig:
     """A TeacherConfig from its to_dict() form (as stored in a run's config.json)."""
-    return _apply(TeacherConfig(), upgrade_config(data), where)
+    return build(TeacherConfig, upgrade_config(data), where)
 
 
 # task keys added after runs were stored, with the value such a run trained with (their defaults may differ)

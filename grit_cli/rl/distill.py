@@ -13,11 +13,8 @@ observations), then teacher and student through grit eval's protocol on the same
 from __future__ import annotations
 
 import contextlib
-import datetime as _dt
 import functools
-import io
 import math
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -25,15 +22,14 @@ import torch
 
 from grit_cli import console, paths
 from grit_cli.artifacts import STUDENT, TEACHER, hash_artifact, read_manifest, up_to_date
-from grit_cli.config import _apply, resolve, to_dict
+from grit_cli.config import build, resolve, to_dict
 from grit_cli.errors import GritError
-from grit_cli.rl import distributed
+from grit_cli.rl import distributed, lifecycle
 from grit_cli.rl.checkpoint import load_checkpoint
 from grit_cli.rl.config import changed_keys
-from grit_cli.rl.metrics import MetricsTable
-from grit_cli.rl.progress import ProgressLine
+from grit_cli.rl.inputs import Inputs, load_inputs
 from grit_cli.rl.run_dir import open_run, resolve_run_path
-from grit_cli.rl.runner import StopTraining, TimedEnv, stop_on_signals
+from grit_cli.rl.runner import TimedEnv
 from grit_cli.rl.student_config import FIXED_SECTIONS, DistillConfig, DistillOptions
 from grit_cli.rl.student_run import StudentRunDir, StudentRunner, open_student_run
 from grit_cli.task.student import StudentObservation
@@ -64,7 +60,7 @@ def _options(opts: DistillOptions, stored: dict | None) -> dict[str, Any]:
 
 
 def _config(opts: DistillOptions, stored: dict | None, where: str) -> DistillConfig:
-    base = _apply(DistillConfig(), stored, where) if stored is not None else DistillConfig()
+    base = build(DistillConfig, stored, where) if stored is not None else DistillConfig()
     cfg = resolve(DistillConfig, opts.config_file, opts.overrides, base=base)
     if stored is not None:
         bad = changed_keys(base, cfg, FIXED_SECTIONS)
@@ -90,25 +86,15 @@ def load_teacher(path: str | Path, device: str):
     return policy, info, data.get("critic_state_dict"), run.read_config()["rsl_rl"]
 
 
-def _inputs(info, options: dict):
+def _inputs(info, options: dict) -> Inputs:
     """Hand, templates and objects: the teacher's, the objects and split overridable."""
-    from grit_cli.assets.objectset import load_object_set
-    from grit_cli.hands import load_hand
-    from grit_cli.taxonomy.templates import folder_for, load_templates
-
     o = info.options
-    hand = load_hand(o["hand"])
-    tfolder = Path(o["templates"]) if o.get("templates") else folder_for(hand)
-    templates = load_templates(hand, list(info.templates), folder=tfolder)
     # what was used goes into `options`, so that a resume and grit eval find the same
     options["split"] = options["split"] or (o["split"] if options["objects"] is None else "train")
     options["objects"] = str(options["objects"] or o["objects"])
-    options["hand"], options["templates"] = o["hand"], str(tfolder)
-    objset = load_object_set(options["objects"])
-    objs = list(objset.split(options["split"]))
-    if not objs:
-        raise GritError(f"object set {objset.folder} has no {options['split']} objects: pick another --split")
-    return hand, templates, objs, objset.folder, tfolder
+    inputs = load_inputs(o["hand"], options["objects"], options["split"], info.templates, o.get("templates"))
+    options["hand"], options["templates"] = o["hand"], str(inputs.templates_path)
+    return inputs
 
 
 def to_rsl_rl(cfg: DistillConfig, layout, teacher_rsl: dict, bc_iterations: int, force_scale: float) -> dict:
@@ -215,13 +201,14 @@ def run_distill(opts: DistillOptions) -> dict[str, Any]:
     if dist.enabled:
         raise GritError("grit distill runs in one process: start it without torchrun")
     device = distributed.resolve_device(opts.device, dist)
-    backend = opts.backend if opts.backend != "auto" else ("warp" if device.startswith("cuda") else "cpu")
+    backend = lifecycle.resolve_backend(opts.backend, device)
     stored = open_student_run(opts.resume).read_config() if opts.resume is not None else None
     options = _options(opts, stored["options"] if stored else None)
     cfg = _config(opts, stored["config"] if stored else None, "config.json of the resumed run")
     teacher, tinfo, critic_state, teacher_rsl = load_teacher(options["teacher"], device)
-    hand, templates, objects, obj_folder, tfolder = _inputs(tinfo, options)
-    num_envs = options["num_envs"] or (4096 if device.startswith("cuda") else 16)
+    loaded = _inputs(tinfo, options)
+    objects = loaded.objects
+    num_envs = lifecycle.default_num_envs(options["num_envs"], device)
     if num_envs < len(objects):
         raise GritError(f"--num-envs {num_envs} is fewer than the {len(objects)} objects: every object needs "
                         "a world")  # fmt: skip
@@ -229,8 +216,7 @@ def run_distill(opts: DistillOptions) -> dict[str, Any]:
         raise GritError(f"{num_envs} worlds x {cfg.ppo.num_steps_per_env} steps cannot fill the "
                         "mini-batches: use more --num-envs")  # fmt: skip
     teacher_key = str(Path(tinfo.run))
-    inputs = {teacher_key: hash_artifact(tinfo.run), str(obj_folder): hash_artifact(obj_folder),
-              str(tfolder): hash_artifact(tfolder)}  # fmt: skip
+    inputs = {teacher_key: hash_artifact(tinfo.run), **loaded.hashes()}
     decision, run = _target(opts, options, cfg, inputs)
     if decision == "skip":
         return _skipped(run)
@@ -239,16 +225,14 @@ def run_distill(opts: DistillOptions) -> dict[str, Any]:
     seed = options["seed"] + start_hint  # a resume does not replay the first episodes
     torch.manual_seed(seed)
     observation = StudentObservation(cfg.obs, seed)
-    env = GraspEnv(hand, templates, objects, tinfo.config.task, num_envs=num_envs, backend=backend,
-                   device=device, seed=seed, obs_groups=observation.groups())  # fmt: skip
+    env = GraspEnv(loaded.hand, loaded.templates, objects, tinfo.config.task, num_envs=num_envs,
+                   backend=backend, device=device, seed=seed, obs_groups=observation.groups())  # fmt: skip
     obs_dims = {k: int(v.shape[-1]) for k, v in env.get_observations().items()}
     if obs_dims["policy"] != tinfo.obs_dims["policy"] or env.num_actions != tinfo.num_actions:
         raise GritError(f"teacher {tinfo.run} takes {tinfo.obs_dims['policy']} observations and gives "
                         f"{tinfo.num_actions} actions, but its task here has {obs_dims['policy']} and "
                         f"{env.num_actions}: retrain the teacher with this grit")  # fmt: skip
-    if stored is not None and stored["env"]["obs_dims"] != obs_dims:
-        raise GritError(f"{run.config_path} records observations {stored['env']['obs_dims']}, the "
-                        f"environment now gives {obs_dims}: start a new run")  # fmt: skip
+    lifecycle.check_observations(run, stored, obs_dims)
     layout = observation.layout
     force_scale = tinfo.config.task.obs.force_scale
     train_cfg = to_rsl_rl(cfg, layout, teacher_rsl, options["bc_iterations"], force_scale)
@@ -256,7 +240,7 @@ def run_distill(opts: DistillOptions) -> dict[str, Any]:
         run.remove()
         run.path.mkdir(parents=True)
     try:
-        rsl_out = sys.stderr if console.mode.debug else io.StringIO()
+        rsl_out = lifecycle.rsl_output()
         state: dict[str, Any] = {"status": "running"}
 
         def on_save(runner, ckpt: Path) -> None:
@@ -275,13 +259,9 @@ def run_distill(opts: DistillOptions) -> dict[str, Any]:
         if stored is None:
             _init_from_teacher(runner.alg, teacher.actor, critic_state, cfg)
         else:
-            ckpt = run.latest_checkpoint()
-            metrics = MetricsTable.read(run.metrics_path) if run.metrics_path.exists() else MetricsTable()
-            runner.resume_from(ckpt, metrics)
+            lifecycle.resume(run, runner)
             _check_resume(run, stored, options, runner.current_learning_iteration, total, inputs[teacher_key],
                           teacher_key)  # fmt: skip
-            done = runner.current_learning_iteration
-            console.log(f"resuming {run.path} from {ckpt.name} ({done} iterations done)")
         start_it = runner.current_learning_iteration
         todo = total - start_it
         args = (run, stored, options, cfg, train_cfg, env, obs_dims, layout, tinfo, inputs[teacher_key],
@@ -291,24 +271,13 @@ def run_distill(opts: DistillOptions) -> dict[str, Any]:
         else:  # so that a resume that fails before its first checkpoint leaves config.json as it was
             state["write_config"] = functools.partial(_write_config, *args)
         console.log(
-            f"distilling {tinfo.run} into {run.path}: {len(templates)} grasp types, {len(objects)} objects, "
+            f"distilling {tinfo.run} into {run.path}: {len(loaded.templates)} grasp types, "
+            f"{len(objects)} objects, "
             f"{num_envs} worlds on {device} ({backend}), student obs {obs_dims['student']} (cloud "
             f"{cfg.obs.points} points, history {cfg.obs.history}), iterations {start_it}..{total - 1} "
             f"(DAgger below {options['bc_iterations']}, then PPO)"
         )
-        status = "finished"
-        runner.progress = ProgressLine(
-            start_it, todo, cfg.run.time_limit_s, cfg.run.log_interval_s, enabled=True
-        )
-        try:
-            with stop_on_signals(runner), contextlib.redirect_stdout(rsl_out):
-                runner.learn(todo, init_at_random_ep_len=cfg.run.random_episode_start)
-        except StopTraining as e:
-            status = e.reason
-        finally:
-            runner.progress.close()
-            runner.logger.close()
-        runner.status = state["status"] = status
+        state["status"] = lifecycle.learn(runner, todo, cfg.run, rsl_out)
         _finish(run, env, observation, teacher, runner, cfg, state)
         _write_manifest(run, runner, runner.saved, options, cfg, inputs, state)
         return _summary(run, runner, start_it, state, num_envs, device, backend)
@@ -337,9 +306,7 @@ def _finish(run, env, observation, teacher, runner, cfg: DistillConfig, state: d
 def _write_config(run, stored, options, cfg, train_cfg, env, obs_dims, layout, tinfo, teacher_hash, inputs,
                   device, backend, start_it, todo) -> None:  # fmt: skip
     invocations = list((stored or {}).get("invocations", []))
-    invocations.append({"start_iteration": start_it, "iterations": todo, "command": list(sys.argv),
-                        "device": device, "backend": backend,
-                        "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")})  # fmt: skip
+    invocations.append(lifecycle.invocation(start_it, todo, device, backend))
     run.write_config({
         "options": dict(options) | {"device": device, "backend": backend},
         "config": to_dict(cfg),
@@ -380,23 +347,16 @@ def _write_manifest(run, runner, ckpt, options, cfg, inputs, state) -> None:
     run.write_manifest(manifest_config(options, cfg), inputs, finite(extra))
 
 
-def _last(rows: list[dict], key: str) -> float | None:
-    for r in reversed(rows):
-        v = r.get(key)
-        if v is not None and math.isfinite(v):
-            return float(v)
-    return None
-
-
 def _summary(run, runner, start_it, state, num_envs, device, backend) -> dict[str, Any]:
     rows = runner.metrics.rows
     return finite({
         "run": str(run.path), "status": state["status"], "start_iteration": start_it,
         "iterations": int(rows[-1]["iteration"]) + 1 if rows else 0, "env_steps": runner.env_steps,
         "checkpoint": str(runner.saved) if runner.saved else None,
-        "success_rate": _last(rows, "train/success_rate"), "action_mse": _last(rows, "distill/action_mse"),
-        "contact_accuracy": _last(rows, "distill/contact_accuracy"),
-        "contact_f1": _last(rows, "distill/contact_f1"),
+        "success_rate": lifecycle.last_finite(rows, "train/success_rate"),
+        "action_mse": lifecycle.last_finite(rows, "distill/action_mse"),
+        "contact_accuracy": lifecycle.last_finite(rows, "distill/contact_accuracy"),
+        "contact_f1": lifecycle.last_finite(rows, "distill/contact_f1"),
         "onnx": str(run.onnx_path), "spec": str(run.spec_path),
         "onnx_max_abs_error": max(state["onnx"]["max_abs_error"].values()),
         "check": state.get("check"),

@@ -84,15 +84,6 @@ def broadcast(obj: Any, dist: Dist) -> Any:
     return box[0]
 
 
-def any_rank(flag: bool, dist: Dist, device: str) -> bool:
-    """True on every rank when `flag` is true on any (so all ranks stop at the same iteration)."""
-    if not dist.enabled:
-        return flag
-    t = torch.tensor([1.0 if flag else 0.0], device=device)
-    torch.distributed.all_reduce(t)
-    return bool(t.item() > 0)
-
-
 def shutdown(dist: Dist) -> None:
     if dist.enabled and torch.distributed.is_initialized():
         torch.distributed.destroy_process_group()

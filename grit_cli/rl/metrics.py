@@ -1,7 +1,8 @@
 """Per-iteration training metrics: episode statistics on the device, the table, and metrics.h5.
 
-The environment reports, in every step, sums over the episodes that ended in it (success,
-precision, MJE, ...); `EpisodeStats` adds them up on the device without host synchronization and
+The environment reports, in every step, sums over the episodes that ended in it (the TRAINED
+measurements of grit_cli.task.episode: success, precision, MJE, ...); `EpisodeStats` adds them up
+on the device without host synchronization and
 turns them into rates once per iteration (across torchrun ranks when distributed). `MetricsTable`
 holds one row per completed iteration and writes metrics.h5 (layout in grit_cli/artifacts.py).
 """
@@ -16,13 +17,16 @@ import numpy as np
 import torch
 
 from grit_cli.artifacts import TEACHER, atomic_path, h5_stamp, open_h5, reading
-from grit_cli.task.env import TYPE_KEYS
+from grit_cli.task.episode import TRAINED, TYPE_KEYS
 
-# extras["episode"] keys of GraspEnv, and our own per-world returns and lengths
+# extras["episode"] keys of GraspEnv (EpisodeTracker.sums); returns and lengths are our own, per world
 EPISODE_SUMS = (
-    "count", "success", "precision", "precision_count", "mje", "mje_count", "lift_height", "failed",
-    "success_2_3", "count_2_3",
-)  # fmt: skip
+    "count",
+    *(k for m in TRAINED for k in ((m.name, m.count) if m.mean == "defined" else (m.name,))),
+    "success_2_3",
+    "count_2_3",
+)
+RATE_NAMES = {m.name: m.train for m in TRAINED}
 INDEX_COLUMNS = ("iteration", "env_steps")
 
 
@@ -90,17 +94,14 @@ class EpisodeStats:
         per_type = v[len(v) - self.per_type.numel() :].reshape(self.per_type.shape)
         v = v[: len(v) - self.per_type.numel()]
         e = dict(zip((*EPISODE_SUMS, "return", "length"), v[: len(EPISODE_SUMS) + 2], strict=True))
-        out = {
-            "train/success_rate": _ratio(e["success"], e["count"]),
-            "train/success_rate_2_3": _ratio(e["success_2_3"], e["count_2_3"]),
-            "train/precision": _ratio(e["precision"], e["precision_count"]),
-            "train/mje": _ratio(e["mje"], e["mje_count"]),
-            "train/lift_height": _ratio(e["lift_height"], e["count"]),
-            "train/failed_rate": _ratio(e["failed"], e["count"]),
-            "train/episode_return": _ratio(e["return"], e["count"]),
-            "train/episode_length": _ratio(e["length"], e["count"]),
-            "train/episodes": e["count"],
-        }
+        out = {}
+        for m in TRAINED:
+            out[f"train/{m.train}"] = _ratio(e[m.name], e[m.count])
+            if m.name == "success":  # beside it, the success of the 2-3 finger grasp types
+                out["train/success_rate_2_3"] = _ratio(e["success_2_3"], e["count_2_3"])
+        out["train/episode_return"] = _ratio(e["return"], e["count"])
+        out["train/episode_length"] = _ratio(e["length"], e["count"])
+        out["train/episodes"] = e["count"]
         for k, x in zip(self.reward_keys, v[len(EPISODE_SUMS) + 2 :], strict=True):
             out[k] = x / world_size
         out.update(type_rates(per_type, self.types, {k: g.cpu().numpy() for k, g in self.groups.items()}))
@@ -151,7 +152,8 @@ def window_means(rows: list[dict[str, float]], prefix: str, window: int = 50) ->
 
 
 def _rate_name(key: str) -> str:
-    return "success_rate" if key == "success" else key
+    """The name of a measurement's mean in metrics.h5 (success_rate for success)."""
+    return RATE_NAMES.get(key, key)
 
 
 def type_table(means: dict[str, dict[str, float]], title: str = "grasp type") -> str:

@@ -92,16 +92,12 @@ def load_policy(
 def make_env(info: PolicyInfo, objects: str | Path | None = None, num_envs: int = 16, backend: str = "cpu",
              device: str = "cpu", seed: int = 0, split: str | None = None):  # fmt: skip
     """A GraspEnv with the policy's hand, templates and task config (objects: the training set by default)."""
-    from grit_cli.assets.objectset import load_object_set
-    from grit_cli.hands import load_hand
+    from grit_cli.rl.inputs import load_inputs
     from grit_cli.task.env import GraspEnv
-    from grit_cli.taxonomy.templates import folder_for, load_templates
 
     o = info.options
-    hand = load_hand(o["hand"])
-    folder = Path(o["templates"]) if o.get("templates") else folder_for(hand)
-    templates = load_templates(hand, list(info.templates), folder=folder)
-    objset = load_object_set(objects if objects is not None else o["objects"])
-    objs = list(objset.split(split or (o["split"] if objects is None else "all")))
-    return GraspEnv(hand, templates, objs, info.config.task, num_envs=num_envs, backend=backend,
-                    device=device, seed=seed)  # fmt: skip
+    split = split or (o["split"] if objects is None else "all")
+    inputs = load_inputs(o["hand"], objects if objects is not None else o["objects"], split, info.templates,
+                         o.get("templates"))  # fmt: skip
+    return GraspEnv(inputs.hand, inputs.templates, inputs.objects, info.config.task, num_envs=num_envs,
+                    backend=backend, device=device, seed=seed)  # fmt: skip

@@ -6,11 +6,10 @@ The layout is described beside TEACHER in grit_cli/artifacts.py. A run is a fini
 
 from __future__ import annotations
 
-import json
 import re
 import shutil
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from grit_cli import paths
 from grit_cli.artifacts import (
@@ -22,12 +21,14 @@ from grit_cli.artifacts import (
     TEACHER_METRICS,
     TEACHER_TB,
     Manifest,
+    read_json,
     read_manifest,
     write_json_atomic,
     write_manifest,
 )
 from grit_cli.errors import GritError
 
+R = TypeVar("R", bound="RunDir")
 _CHECKPOINT = re.compile(r"^model_(\d+)\.pt$")
 
 
@@ -40,7 +41,11 @@ def resolve_run_path(path_or_name: str | Path, out_dir: Path | None = None) -> P
 
 
 class RunDir:
-    """Paths and small readers and writers of one run folder."""
+    """Paths and small readers and writers of one run folder (a teacher's; StudentRunDir for a student's)."""
+
+    kind = TEACHER
+    config_schema = TEACHER_CONFIG_SCHEMA
+    config_keys = ("options", "config", "rsl_rl", "env")
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
@@ -82,47 +87,43 @@ class RunDir:
         """config.json, validated; GritError naming the file and the fix."""
         p = self.config_path
         if not p.exists():
-            raise GritError(f"{p} does not exist, so {self.path} is not a teacher run: check the path")
-        try:
-            data = json.loads(p.read_text())
-        except (json.JSONDecodeError, UnicodeDecodeError) as e:
-            raise GritError(f"{p} is not valid JSON ({e.__class__.__name__}): start a new run") from e
-        if not isinstance(data, dict):
-            raise GritError(f"{p} is a JSON {type(data).__name__}, not a run's config: start a new run")
-        if data.get("schema") != TEACHER_CONFIG_SCHEMA:
-            raise GritError(
-                f"{p} has schema {data.get('schema')}; this grit reads {TEACHER_CONFIG_SCHEMA}: "
-                "train a new run"
-            )
-        for key in ("options", "config", "rsl_rl", "env"):
+            raise GritError(f"{p} does not exist, so {self.path} is not a {self.kind.name}: check the path")
+        fix = f"start a new run with grit {self.kind.stage}"
+        data = read_json(p, fix, what="a run's config", schema=self.config_schema)
+        self.check_config(data)
+        for key in self.config_keys:
             if key not in data:
-                raise GritError(f"{p} lacks '{key}' (written by another tool?): start a new run")
+                raise GritError(f"{p} lacks '{key}' (written by another tool?): {fix}")
         return data
 
+    def check_config(self, data: dict[str, Any]) -> None:
+        """What a run kind checks of its config.json beyond the schema and the keys."""
+
     def write_config(self, data: dict[str, Any]) -> None:
-        write_json_atomic(self.config_path, {"schema": TEACHER_CONFIG_SCHEMA, **data})
+        write_json_atomic(self.config_path, {"schema": self.config_schema, **data})
 
     def write_manifest(self, config: dict, inputs: dict[str, str], extra: dict[str, Any]) -> Manifest:
-        return write_manifest(self.path, TEACHER, config, inputs, extra)
+        return write_manifest(self.path, self.kind, config, inputs, extra)
 
     def read_manifest(self) -> Manifest:
-        return read_manifest(self.path, TEACHER)
+        return read_manifest(self.path, self.kind)
 
     def remove(self) -> None:
         shutil.rmtree(self.path, ignore_errors=True)
 
 
-def open_run(path_or_name: str | Path, need_checkpoint: bool = True) -> RunDir:
-    """An existing run folder with a config (and a checkpoint), or GritError with the fix."""
-    run = RunDir(resolve_run_path(path_or_name))
+def open_run(path_or_name: str | Path, need_checkpoint: bool = True, kind: type[R] = RunDir) -> R:
+    """An existing run folder of `kind` with a config (and a checkpoint), or GritError with the fix."""
+    run = kind(resolve_run_path(path_or_name))
+    stage = run.kind.stage
     if run.path.exists() and not run.path.is_dir():
-        raise GritError(f"{run.path} is a file, not a run folder: give the folder grit train-teacher wrote")
+        raise GritError(f"{run.path} is a file, not a run folder: give the folder grit {stage} wrote")
     if not run.path.is_dir():
-        raise GritError(f"{run.path} does not exist: run grit train-teacher to create it, or check the path")
+        raise GritError(f"{run.path} does not exist: run grit {stage} to create it, or check the path")
     run.read_config()
     if need_checkpoint and run.latest_checkpoint() is None:
         raise GritError(
             f"{run.path} has no checkpoint in {TEACHER_CHECKPOINTS}/ (it stopped before its first save): "
-            "start it over with grit train-teacher --force"
+            f"start it over with grit {stage} --force"
         )
     return run

@@ -37,15 +37,14 @@ def _steps_per_s(env, steps: int, device: str) -> float:
 
 
 def main(argv: list[str] | None = None) -> None:
-    from grit_cli.assets.objectset import load_object_set
-    from grit_cli.hands import load_hand
+    from grit_cli.hands import DEFAULT_HAND
     from grit_cli.rl.distill import to_rsl_rl
     from grit_cli.rl.export import INPUTS, StudentExport, export_onnx
+    from grit_cli.rl.inputs import load_inputs
     from grit_cli.rl.student_config import DistillConfig
     from grit_cli.rl.student_model import StudentModel
     from grit_cli.task.env import GraspEnv
     from grit_cli.task.student import StudentObservation
-    from grit_cli.taxonomy.templates import load_templates
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--objects", default="ycb")
@@ -54,9 +53,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--device", default="cpu")
     a = p.parse_args(argv)
     backend = "warp" if a.device.startswith("cuda") else "cpu"
-    hand = load_hand("shadow_hand")
-    templates = load_templates(hand, "all")
-    objects = list(load_object_set(a.objects))
+    inputs = load_inputs(DEFAULT_HAND, a.objects)
+    hand, templates, objects = inputs.hand, inputs.templates, inputs.objects
     kw = dict(num_envs=a.num_envs, backend=backend, device=a.device)
     plain = GraspEnv(hand, templates, objects, **kw)
     teacher_only = _steps_per_s(plain, a.steps, a.device)

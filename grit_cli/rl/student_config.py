@@ -15,8 +15,8 @@ from pathlib import Path
 from typing import Literal
 
 from grit_cli.config import at_least, positive
-from grit_cli.eval.protocol import ProtocolConfig
 from grit_cli.rl.config import Activation, PPOConfig, RunConfig
+from grit_cli.task.protocol import ProtocolConfig
 from grit_cli.task.student import StudentObsConfig
 
 

@@ -19,7 +19,7 @@ from typing import Any
 import torch
 from tensordict import TensorDict
 
-from grit_cli.config import _apply
+from grit_cli.config import build
 from grit_cli.errors import GritError
 from grit_cli.rl.checkpoint import grit_info, load_checkpoint
 from grit_cli.rl.config import TeacherConfig
@@ -123,10 +123,10 @@ def load_student(
         raise GritError(f"{path} does not fit the student of {run.config_path}: check the run folder") from e
     g = grit_info(data)
     where = str(run.config_path)
-    task = _apply(TaskConfig(), stored["teacher"]["task"], where)
+    task = build(TaskConfig, stored["teacher"]["task"], where)
     info = StudentInfo(
         run=run.path, checkpoint=path, iterations=int(g["iterations"]), env_steps=int(g["env_steps"]),
-        config=TeacherConfig(task=task), distill=_apply(DistillConfig(), stored["config"], where),
+        config=TeacherConfig(task=task), distill=build(DistillConfig, stored["config"], where),
         options=dict(stored["options"]), templates=tuple(stored["env"]["templates"]),
         objects=tuple(stored["env"]["objects"]), obs_dims=dict(stored["env"]["obs_dims"]),
         num_actions=int(stored["env"]["num_actions"]), teacher=Path(stored["teacher"]["run"]),

@@ -8,7 +8,6 @@ config.json carry the STUDENT contract (grit_cli/artifacts.py). The runner is th
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Any
@@ -18,14 +17,10 @@ from grit_cli.artifacts import (
     STUDENT_CONFIG_SCHEMA,
     STUDENT_ONNX,
     STUDENT_SPEC,
-    Manifest,
-    read_manifest,
-    write_json_atomic,
-    write_manifest,
 )
 from grit_cli.errors import GritError
 from grit_cli.rl.metrics import MetricsTable
-from grit_cli.rl.run_dir import RunDir, resolve_run_path
+from grit_cli.rl.run_dir import RunDir, open_run
 from grit_cli.rl.runner import TeacherRunner
 from grit_cli.rl.student_algorithm import DISTILL_KEYS
 
@@ -36,48 +31,23 @@ class StudentRunDir(RunDir):
     onnx_path = property(lambda self: self.path / STUDENT_ONNX)
     spec_path = property(lambda self: self.path / STUDENT_SPEC)
 
-    def read_config(self) -> dict[str, Any]:
-        p = self.config_path
-        if not p.exists():
-            raise GritError(f"{p} does not exist, so {self.path} is not a student run: check the path")
-        try:
-            data = json.loads(p.read_text())
-        except (json.JSONDecodeError, UnicodeDecodeError) as e:
-            raise GritError(f"{p} is not valid JSON ({e.__class__.__name__}): start a new run") from e
-        if not isinstance(data, dict):
-            raise GritError(f"{p} is a JSON {type(data).__name__}, not a run's config: distill a new run")
+    kind = STUDENT
+    config_schema = STUDENT_CONFIG_SCHEMA
+    config_keys = ("options", "config", "teacher", "rsl_rl", "env")
+
+    def check_config(self, data: dict[str, Any]) -> None:
         if data.get("kind") != STUDENT.stage:
-            raise GritError(f"{p} is not the config of a grit distill run (a teacher run?): check the path")
-        if data.get("schema") != STUDENT_CONFIG_SCHEMA:
-            raise GritError(f"{p} has schema {data.get('schema')}; this grit reads {STUDENT_CONFIG_SCHEMA}: "
-                            "distill a new run")  # fmt: skip
-        for key in ("options", "config", "teacher", "rsl_rl", "env"):
-            if key not in data:
-                raise GritError(f"{p} lacks '{key}' (written by another tool?): start a new run")
-        return data
+            raise GritError(
+                f"{self.config_path} is not the config of a grit distill run (a teacher run?): check the path"
+            )
 
     def write_config(self, data: dict[str, Any]) -> None:
-        write_json_atomic(self.config_path, {"schema": STUDENT_CONFIG_SCHEMA, "kind": STUDENT.stage, **data})
-
-    def write_manifest(self, config: dict, inputs: dict[str, str], extra: dict[str, Any]) -> Manifest:
-        return write_manifest(self.path, STUDENT, config, inputs, extra)
-
-    def read_manifest(self) -> Manifest:
-        return read_manifest(self.path, STUDENT)
+        super().write_config({"kind": STUDENT.stage, **data})
 
 
 def open_student_run(path_or_name: str | Path, need_checkpoint: bool = True) -> StudentRunDir:
     """An existing student run with a config (and a checkpoint), or GritError with the fix."""
-    run = StudentRunDir(resolve_run_path(path_or_name))
-    if run.path.exists() and not run.path.is_dir():
-        raise GritError(f"{run.path} is a file, not a run folder: give the folder grit distill wrote")
-    if not run.path.is_dir():
-        raise GritError(f"{run.path} does not exist: run grit distill to create it, or check the path")
-    run.read_config()
-    if need_checkpoint and run.latest_checkpoint() is None:
-        raise GritError(f"{run.path} has no checkpoint (it stopped before its first save): "
-                        "start it over with grit distill --force")  # fmt: skip
-    return run
+    return open_run(path_or_name, need_checkpoint, StudentRunDir)
 
 
 class DistillMetrics(MetricsTable):

@@ -12,62 +12,29 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import datetime as _dt
 import functools
-import io
 import math
-import sys
 from pathlib import Path
 from typing import Any
 
 import torch
 
 from grit_cli import console, paths
-from grit_cli.artifacts import TEACHER, hash_artifact, sha256_json, up_to_date
+from grit_cli.artifacts import TEACHER, sha256_json, up_to_date
 from grit_cli.config import resolve, to_dict
 from grit_cli.errors import GritError
-from grit_cli.rl import distributed
+from grit_cli.hands import DEFAULT_HAND
+from grit_cli.rl import distributed, lifecycle
 from grit_cli.rl.checkpoint import load_checkpoint
 from grit_cli.rl.config import TeacherConfig, TrainTeacherOptions, changed_keys, from_dict, to_rsl_rl
-from grit_cli.rl.metrics import MetricsTable, window_means
-from grit_cli.rl.progress import ProgressLine
+from grit_cli.rl.inputs import Inputs, load_inputs
+from grit_cli.rl.metrics import window_means
 from grit_cli.rl.run_dir import RunDir, open_run, resolve_run_path
-from grit_cli.rl.runner import StopTraining, TeacherRunner, TimedEnv, stop_on_signals
+from grit_cli.rl.runner import TeacherRunner, TimedEnv
 
 FIXED_OPTIONS = ("taxonomy", "objects", "split", "hand", "templates")  # a resume may not change these
-DEFAULT_OPTIONS = {"taxonomy": ("all",), "objects": "ycb", "split": "train", "hand": "shadow_hand",
+DEFAULT_OPTIONS = {"taxonomy": ("all",), "objects": "ycb", "split": "train", "hand": DEFAULT_HAND,
                    "templates": None, "seed": 0, "num_envs": 0}  # fmt: skip
-
-
-@dataclasses.dataclass
-class Inputs:
-    hand: Any
-    templates: list
-    objects: list
-    objects_path: Path
-    templates_path: Path
-
-    def hashes(self) -> dict[str, str]:
-        return {str(self.objects_path): hash_artifact(self.objects_path),
-                str(self.templates_path): hash_artifact(self.templates_path)}  # fmt: skip
-
-
-def load_inputs(opts: dict[str, Any]) -> Inputs:
-    """Hand, templates and the object split; GritError (one sentence) when one is missing."""
-    from grit_cli.assets.objectset import load_object_set
-    from grit_cli.hands import load_hand
-    from grit_cli.taxonomy.templates import folder_for, load_templates
-
-    objset = load_object_set(opts["objects"])  # first: the cheapest check
-    objects = list(objset.split(opts["split"]))
-    if not objects:
-        raise GritError(f"object set {objset.folder} has no {opts['split']} objects: pick another --split")
-    hand = load_hand(opts["hand"])
-    folder = Path(opts["templates"]) if opts["templates"] else folder_for(hand)
-    tax = opts["taxonomy"]
-    names = "all" if tuple(tax) == ("all",) else list(tax)
-    templates = load_templates(hand, names, folder=folder)
-    return Inputs(hand, templates, objects, objset.folder, folder)
 
 
 def default_name(opts: dict[str, Any], cfg: TeacherConfig) -> str:
@@ -174,7 +141,7 @@ def plan_run(opts: TrainTeacherOptions) -> Plan:
         raise GritError(f"--iterations must be at least 1, not {opts.iterations}")
     dist = distributed.from_env()
     device = distributed.resolve_device(opts.device, dist)
-    backend = opts.backend if opts.backend != "auto" else ("warp" if device.startswith("cuda") else "cpu")
+    backend = lifecycle.resolve_backend(opts.backend, device)
     stored = None
     if opts.resume is not None:
         run = open_run(opts.resume)
@@ -185,7 +152,7 @@ def plan_run(opts: TrainTeacherOptions) -> Plan:
         stored = run.read_config()
     options = _options(opts, stored["options"] if stored else None)
     cfg = _config(opts, stored["config"] if stored else None, "config.json of the resumed run")
-    num_envs = options["num_envs"] or (4096 if device.startswith("cuda") else 16)
+    num_envs = lifecycle.default_num_envs(options["num_envs"], device)
     if num_envs < dist.world_size:
         raise GritError(f"--num-envs {num_envs} is fewer than the {dist.world_size} torchrun processes")
     per_rank = num_envs // dist.world_size
@@ -193,7 +160,9 @@ def plan_run(opts: TrainTeacherOptions) -> Plan:
         raise GritError(f"{per_rank} worlds x {cfg.ppo.num_steps_per_env} steps cannot fill "
                         f"{cfg.ppo.num_mini_batches} mini-batches: use more --num-envs")  # fmt: skip
     options["num_envs"] = per_rank * dist.world_size
-    return Plan(dist, device, backend, stored, options, cfg, load_inputs(options), per_rank)
+    o = options
+    inputs = load_inputs(o["hand"], o["objects"], o["split"], o["taxonomy"], o["templates"])
+    return Plan(dist, device, backend, stored, options, cfg, inputs, per_rank)
 
 
 def run_train_teacher(opts: TrainTeacherOptions) -> dict[str, Any]:
@@ -241,7 +210,7 @@ def _train(opts: TrainTeacherOptions, plan: Plan, run: RunDir) -> dict[str, Any]
     env = GraspEnv(inputs.hand, inputs.templates, inputs.objects, cfg.task, num_envs=plan.per_rank,
                    backend=plan.backend, device=plan.device, seed=rank_seed)  # fmt: skip
     train_cfg = to_rsl_rl(cfg, run.path.name)
-    rsl_out = sys.stderr if console.mode.debug and dist.is_main else io.StringIO()
+    rsl_out = lifecycle.rsl_output(dist.is_main)
     state: dict[str, Any] = {}
 
     def on_save(runner: TeacherRunner, ckpt: Path) -> None:
@@ -254,15 +223,9 @@ def _train(opts: TrainTeacherOptions, plan: Plan, run: RunDir) -> dict[str, Any]
                                keep_checkpoints=cfg.run.keep_checkpoints, time_limit_s=cfg.run.time_limit_s,
                                metrics_interval_s=cfg.run.metrics_interval_s, on_save=on_save)  # fmt: skip
     obs_dims = {k: int(v.shape[-1]) for k, v in env.get_observations().items()}
+    lifecycle.check_observations(run, stored, obs_dims)
     if stored is not None:
-        if stored["env"].get("obs_dims") != obs_dims:
-            raise GritError(f"{run.config_path} records observations {stored['env'].get('obs_dims')}, "
-                            f"the environment now gives {obs_dims}: start a new run")  # fmt: skip
-        ckpt = run.latest_checkpoint()
-        metrics = MetricsTable.read(run.metrics_path) if run.metrics_path.exists() else MetricsTable()
-        runner.resume_from(ckpt, metrics)
-        done = runner.current_learning_iteration
-        console.log(f"resuming {run.path} from {ckpt.name} ({done} iterations done)")
+        lifecycle.resume(run, runner)
     start_it = runner.current_learning_iteration
     if dist.is_main:
         _check_inputs(stored, inputs)
@@ -281,18 +244,7 @@ def _train(opts: TrainTeacherOptions, plan: Plan, run: RunDir) -> dict[str, Any]
         f"obs {obs_dims['policy']} -> {env.num_actions} actions, "
         f"iterations {start_it}..{start_it + opts.iterations - 1}"
     )
-    runner.progress = ProgressLine(start_it, opts.iterations, cfg.run.time_limit_s, cfg.run.log_interval_s,
-                                   enabled=dist.is_main)  # fmt: skip
-    status = "finished"
-    try:
-        with stop_on_signals(runner), contextlib.redirect_stdout(rsl_out):
-            runner.learn(opts.iterations, init_at_random_ep_len=cfg.run.random_episode_start)
-    except StopTraining as e:
-        status = e.reason
-    finally:
-        runner.progress.close()
-        runner.logger.close()
-    runner.status = status
+    lifecycle.learn(runner, opts.iterations, cfg.run, rsl_out, enabled=dist.is_main)
     if dist.is_main and runner.saved is not None:
         _write_manifest(run, runner, runner.saved, options, cfg, inputs, state)
     return _summary(run, runner, start_it, plan)
@@ -311,11 +263,9 @@ def _write_config(run: RunDir, plan: Plan, train_cfg: dict, env, obs_dims: dict,
     stored, options, cfg, inputs = plan.stored, plan.options, plan.cfg, plan.inputs
     dist, device, backend = plan.dist, plan.device, plan.backend
     invocations = list((stored or {}).get("invocations", []))
-    invocations.append({
-        "start_iteration": start_it, "iterations": iterations, "end_iteration": start_it + iterations,
-        "command": list(sys.argv), "world_size": dist.world_size, "device": device, "backend": backend,
-        "created": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
-    })  # fmt: skip
+    end = start_it + iterations
+    invocations.append(lifecycle.invocation(start_it, iterations, device, backend, end_iteration=end,
+                                            world_size=dist.world_size))  # fmt: skip
     run.write_config({
         "options": {k: (list(v) if isinstance(v, tuple) else v) for k, v in options.items()}
         | {"device": device, "backend": backend, "world_size": dist.world_size},
@@ -344,14 +294,6 @@ def _write_manifest(run, runner, ckpt, options, cfg, inputs, state) -> None:
     )  # fmt: skip
 
 
-def _last_finite(rows: list[dict], key: str) -> float | None:
-    for r in reversed(rows):
-        v = r.get(key)
-        if v is not None and math.isfinite(v):
-            return float(v)
-    return None
-
-
 def _summary(run: RunDir, runner: TeacherRunner, start_it: int, plan: Plan) -> dict[str, Any]:
     rows = [r for r in runner.metrics.rows if r["iteration"] >= start_it]
     mean = lambda k: (sum(r[k] for r in rows) / len(rows)) if rows else None  # noqa: E731
@@ -360,8 +302,8 @@ def _summary(run: RunDir, runner: TeacherRunner, start_it: int, plan: Plan) -> d
         "run": str(run.path), "status": runner.status, "start_iteration": start_it,
         "iterations": runner.current_learning_iteration + 1, "env_steps": runner.env_steps,
         "checkpoint": str(runner.saved) if runner.saved else None,
-        "success_rate": _last_finite(rows, "train/success_rate"),
-        "episode_return": _last_finite(rows, "train/episode_return"),
+        "success_rate": lifecycle.last_finite(rows, "train/success_rate"),
+        "episode_return": lifecycle.last_finite(rows, "train/episode_return"),
         "steps_per_s": mean("perf/total_steps_per_s"),
         "env_steps_per_s": sum(env_rates) / len(env_rates) if env_rates else None,
         "seconds": runner.session_time_s, "num_envs": plan.options["num_envs"],

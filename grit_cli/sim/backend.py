@@ -133,9 +133,3 @@ class Backend(abc.ABC):
     @abc.abstractmethod
     def failed(self) -> torch.Tensor:
         """Worlds whose last step raised, overflowed a buffer or diverged: (nworld,) bool; then clears it."""
-
-    def reset_to_model(self, mask: torch.Tensor | None = None) -> None:
-        """Put the masked worlds at the model's default state (qpos0, zero velocity)."""
-        qpos0 = torch.as_tensor(self.model.qpos0, dtype=torch.float32, device=self.device)
-        self.set("qpos", qpos0.expand(self.nworld, -1), mask)
-        self.set("qvel", torch.zeros(self.nworld, self.model.nv, device=self.device), mask)

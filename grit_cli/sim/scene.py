@@ -19,7 +19,8 @@ import mujoco
 import numpy as np
 
 from grit_cli.config import positive
-from grit_cli.hands.description import ROOT_JOINT, WRIST_SITE, WRIST_TARGET, HandDescription
+from grit_cli.hands.description import HandDescription
+from grit_cli.hands.names import ROOT_JOINT, WRIST_SITE, WRIST_TARGET
 from grit_cli.sim.backend import per_object_fields
 
 OBJECT_BODY = "object"

@@ -129,6 +129,73 @@ class ObservationConfig:
 
 
 @dataclasses.dataclass(frozen=True)
+class RdgRewardConfig:
+    """RobustDexGrasp's reward coefficients, the authors' defaults (shared/docs/baselines.md, RDG):
+    r = r_dis + r_contact + r_height + r_reg; impulses are force x control period."""
+
+    distance: float = 0.5
+    """r_dis = -distance * sum_l w_l d_l (link-to-object distance) ..."""
+    distance_tip: float = 4.0
+    distance_thumb_tip: float = 2.0
+    distance_link: float = 1.0
+    """... with w_l: fingertips x4, the thumb tip x2, other links x1."""
+    contact: float = 1.5
+    """r_contact: contact * sum_l w_l c_l ..."""
+    contact_tip: float = 3.0
+    contact_thumb_tip: float = 2.0
+    contact_palm: float = 0.0
+    contact_link: float = 1.0
+    """... with w_l: fingertips x3, the thumb tip x2, the palm 0, other links x1 ..."""
+    impulse: float = 1.0
+    impulse_clip: float = 0.1
+    """... + impulse * sum_l min(impulse_l, impulse_clip) (N s)."""
+    height: float = 0.03
+    height_scale: float = 50.0
+    height_min: float = 0.002
+    height_max: float = 0.02
+    """r_height: height * sum_l log(height_scale * clip(h_l, height_min, height_max)) (h_l: link height
+    above the table, m) ..."""
+    table_contact: float = 1.0
+    table_impulse: float = 0.5
+    """... - table_contact * (table contacts) - table_impulse * (table impulses)."""
+    wrist_speed: float = 1.0
+    wrist_fast: float = 0.25
+    wrist_fast_factor: float = 10.0
+    """r_reg: -wrist_speed * |v_w|, times wrist_fast_factor above wrist_fast (m/s) ..."""
+    wrist_angular_speed: float = 0.1
+    object_speed: float = 15.0
+    object_angular_speed: float = 0.2
+    object_displacement: float = 5.0
+    """... - wrist_angular_speed |w_w| and, in the grasp phase only, - object_speed |v_o|
+    - object_angular_speed |w_o| - object_displacement |x_obj - x_obj,0|."""
+
+
+@dataclasses.dataclass(frozen=True)
+class GraspXLRewardConfig:
+    """GraspXL's reward coefficients, the authors' defaults (shared/docs/baselines.md, GraspXL):
+    r = r_goal + r_grasp with the whole object surface graspable (no part labels here)."""
+
+    direction: float = 0.01
+    centre: float = 10.0
+    """r_goal = -direction ||d_w - d_trgt|| - centre ||x_rel|| (hand centre to object, m)."""
+    contact: float = 1.0
+    impulse: float = 0.5
+    impulse_cap: float = 5.0
+    """r_grasp: contact * sum_l c_l + impulse * sum_l impulse_l, each force capped at impulse_cap x the
+    object's weight ..."""
+    closeness: float = 0.3
+    closeness_sharpness: float = 20.0
+    """... + closeness * sum_l exp(-closeness_sharpness d_l) ..."""
+    wrist_speed: float = 0.001
+    wrist_angular_speed: float = 0.0001
+    object_speed: float = 1.5
+    object_angular_speed: float = 0.01
+    velocity_floor: float = 0.75
+    """... + max(-wrist_speed |v_w|^2 - wrist_angular_speed |w_w|^2 - object_speed |v_o|^2
+    - object_angular_speed |w_o|^2, -velocity_floor)."""
+
+
+@dataclasses.dataclass(frozen=True)
 class RewardConfig:
     """r = r_h * alpha_h + r_o * alpha_o - r_pen, and the baselines' additive formulations."""
 
@@ -177,6 +244,10 @@ class RewardConfig:
     retraining). None: 1 for naive-sum, 0 for rdg and graspxl (their own rewards). grit: unused."""
     tau_eval: float = 0.3
     """MJE tolerance of the paper's metric."""
+    rdg: RdgRewardConfig = dataclasses.field(default_factory=RdgRewardConfig)
+    """The rdg formulation's coefficients."""
+    graspxl: GraspXLRewardConfig = dataclasses.field(default_factory=GraspXLRewardConfig)
+    """The graspxl formulation's coefficients."""
 
     @property
     def mimic_weight(self) -> float:

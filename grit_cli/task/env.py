@@ -2,8 +2,10 @@
 
 It implements rsl-rl's VecEnv: `step(actions)` returns a TensorDict of observation groups
 ("policy", "critic"), rewards, dones and extras ("time_outs", "log" with every reward term,
-"episode" sums of the episodes that ended this step). Everything stays on the backend's device;
-resets are masked writes, so a step needs no host synchronization.
+"episode" sums of the episodes that ended this step). Episode outcomes (success, precision, MJE,
+terminations) are grit_cli.task.episode's; `next_trials` and `start` run given trials (the eval
+protocol). Everything stays on the backend's device; resets are masked writes, so a step needs no
+host synchronization.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from grit_cli.hands.description import HandDescription
 from grit_cli.sim.backend import Backend
 from grit_cli.sim.scene import Scene
 from grit_cli.sim.scene_cache import cached_scene
+from grit_cli.task import episode as E
 from grit_cli.task import observations as O
 from grit_cli.task import rewards as R
 from grit_cli.task.command import GraspCommand, TemplateTable
@@ -37,11 +40,8 @@ from grit_cli.task.geometry import (
     quat_normalize,
     sphere_direction,
 )
+from grit_cli.task.protocol import TrialStart
 from grit_cli.task.state import GraspState, read_state
-
-EPISODE_KEYS = ("success", "precision", "mje", "lift_height", "length", "failed")
-# per grasp type, over the episodes that end (training signals: which types learn)
-TYPE_KEYS = ("success", "lift_height", "alpha_mimic", "r_o")
 
 
 def make_backend(scene: Scene, name: str, nworld: int, nsubsteps: int, device: str) -> Backend:
@@ -181,52 +181,60 @@ class GraspEnv:
         self.grasp_steps = round(ep.grasp_time / ep.control_dt)
         self.lift_steps = round(ep.lift_time / ep.control_dt)
         self.max_episode_length = self.grasp_steps + self.lift_steps + round(ep.hold_time / ep.control_dt)
-        self._stats = {
-            k: torch.zeros(W, device=dev)
-            for k in ("hold", "prec_num", "prec_den", "mje", "hold_steps", "lift", "alpha_mimic", "r_o")
-        }
-        # per grasp type sums of the episodes that ended in a step: count, then TYPE_KEYS
-        self.type_sums = torch.zeros(1 + len(TYPE_KEYS), len(self.templates), device=dev)
-        self._success = torch.zeros(W, dtype=torch.bool, device=dev)
-        self.last_episode = {k: torch.zeros(W, device=dev) for k in EPISODE_KEYS}
-        self.n_failed = torch.zeros((), dtype=torch.long, device=dev)
+        # the paper's success, precision and MJE of the running episodes, and of the last that ended
+        self.episode = E.EpisodeTracker(W, len(self.templates), ep, self.cfg.reward.tau_eval, dev)
+        self.last_episode = self.episode.last_episode
         self._ctx_static = dict(is_tip=t(tip, torch.bool), is_thumb=t(link_digit == 1, torch.bool),
                                 is_palm=t(link_digit == 0, torch.bool))  # fmt: skip
         # constants on the device, made once: creating them per step would copy from the host each time
         self._up = t([0.0, 0.0, 1.0])
         self._ey = t([0.0, 1.0, 0.0])
         self._qid = t([1.0, 0.0, 0.0, 0.0])
-        self.forced: dict[str, torch.Tensor] = {}  # eval: fixed taxonomy / azimuth per world
+        self._trial = TrialStart()  # what the next resets start (eval's trials); unset fields are drawn
         self._fresh = torch.ones(W, dtype=torch.bool, device=dev)
-        self.reset(torch.ones(W, dtype=torch.bool, device=dev))
-        self.sim.kinematics()
-        self.state, self.features = self._observe()
+        self.start()
+
+    @property
+    def n_failed(self) -> torch.Tensor:
+        """Worlds whose physics failed so far, summed over the steps (a 0-d tensor on the device)."""
+        return self.episode.n_failed
 
     # ------------------------------------------------------------------ resets
 
+    def next_trials(self, trials: TrialStart | None) -> None:
+        """Fix what the worlds' next episodes start from, at `start` or when an episode ends in `step`
+        (the eval protocol's trials); None: draw everything, as in training."""
+        self._trial = trials if trials is not None else TrialStart()
+
+    def start(self, mask: torch.Tensor | None = None) -> None:
+        """Start new episodes in the masked worlds (default: all) now, with their kinematics and state."""
+        self.reset(torch.ones(self.num_envs, dtype=torch.bool, device=self.device) if mask is None else mask)
+        self.sim.kinematics(mask)
+        self.state, self.features = self._observe()
+
     def _uniform(self, lo: float, hi: float, n: int, draw: int = 0) -> torch.Tensor:
-        """U(lo, hi) per world: from the env's generator, or keyed by `forced["trial"]` (eval).
+        """U(lo, hi) per world: from the env's generator, or keyed by the next trial's key (eval).
 
         A keyed draw depends only on (trial key, draw), so a trial starts the same way whatever
         world, batch or shard runs it.
         """
-        trial = self.forced.get("trial")
-        if trial is None:
+        key = self._trial.key
+        if key is None:
             u = torch.rand(n, generator=self.gen, device=self.device)
         else:
-            u = _hash_uniform(trial.to(self.device), draw)
+            u = _hash_uniform(key.to(self.device), draw)
         return lo + (hi - lo) * u
 
     def reset(self, mask: torch.Tensor) -> None:
         """Start new episodes in the masked worlds: command, object pose, wrist pose, open hand."""
-        W, dev, rc = self.num_envs, self.device, self.cfg.reset
-        tax = self.forced.get("tax")
+        W, dev, rc, trial = self.num_envs, self.device, self.cfg.reset, self._trial
+        tax = trial.taxonomy
         if tax is None:
             tax = torch.randint(len(self.templates), (W,), generator=self.gen, device=dev)
-        az = self.forced.get("azimuth")
+        az = trial.azimuth
         if az is None:
             az = self._uniform(0.0, 2 * math.pi, W, 1)
-        el = self.forced.get("elevation")
+        el = trial.elevation
         if el is None:
             el = self._uniform(*(math.radians(x) for x in rc.elevation_deg), W, 2)
         roll = self._uniform(-math.radians(rc.roll_deg), math.radians(rc.roll_deg), W, 3)
@@ -240,8 +248,8 @@ class GraspEnv:
         self.cmd.assign(mask, self.templates, tax, wq, d, az, el)
         # object at rest, random yaw
         yaw = self._uniform(0.0, 2 * math.pi, W, 4) if rc.yaw else torch.zeros(W, device=dev)
-        if "yaw" in self.forced:
-            yaw = self.forced["yaw"]
+        if trial.yaw is not None:
+            yaw = trial.yaw
         oq = quat_from_axis_angle(up, yaw)
         op = torch.zeros(W, 3, device=dev)
         op[:, 2] = self.obj_rest
@@ -273,9 +281,7 @@ class GraspEnv:
         self.hold_pos.copy_(torch.where(m1, wp, self.hold_pos))
         self.hold_quat.copy_(torch.where(m1, wq, self.hold_quat))
         self.episode_length_buf.masked_fill_(mask, 0)
-        for v in self._stats.values():
-            v.masked_fill_(mask, 0.0)
-        self._success.masked_fill_(mask, False)
+        self.episode.reset(mask)
         self._fresh |= mask
 
     @property
@@ -314,7 +320,7 @@ class GraspEnv:
         policy = torch.cat(list(blocks.values()), dim=-1)
         t = self.episode_length_buf.float() / self.max_episode_length
         lifted = (s.obj_table - self.obj_rest)[:, None]
-        critic = torch.cat((policy, t[:, None], lifted, self._success.float()[:, None]), dim=-1)
+        critic = torch.cat((policy, t[:, None], lifted, self.episode.success.float()[:, None]), dim=-1)
         groups = {"policy": policy, "critic": critic}
         groups.update({name: fn(self, s, ft) for name, fn in self.obs_groups.items()})
         return TensorDict(groups, batch_size=[self.num_envs])
@@ -327,17 +333,51 @@ class GraspEnv:
         return torch.stack((grasp, lift), -1)
 
     def step(self, actions: torch.Tensor):
-        cfg, ep = self.cfg, self.cfg.episode
+        """One control step of every world: actions (W, 7 + D) in [-1, 1] -> obs, reward, done, extras."""
+        ep = self.cfg.episode
         a = actions.to(self.device).clamp(-1.0, 1.0)
-        s = self.state
         self.prev_action.copy_(self.action)
         self.action.copy_(a)
-        ac = cfg.action
+        grasp_phase = self.episode_length_buf < self.grasp_steps  # the steps done before this one
+        self._control(a, self.state, grasp_phase)
+        self.sim.step()
+        self._fresh.zero_()
+        failed = E.diverged(self.sim.failed(), self.sim.get("qpos"), self.sim.get("qvel"), self.cfg.max_qvel)
+        s, ft = _sanitize(*self._observe(), failed)
+        self.episode_length_buf += 1
+        ctx = R.RewardContext(
+            action=self.action, prev_action=self.prev_action, obj_start=self.obj_start,
+            obj_mass=self.obj_mass, grasp_phase=grasp_phase, control_dt=ep.control_dt,
+            **self._ctx_static,
+        )  # fmt: skip
+        terms = R.compute(s, ft, self.cmd, ctx, self.cfg.reward)
+        reward = torch.where(failed, torch.zeros_like(terms["total"]), terms["total"])
+        height = s.obj_table - self.obj_rest
+        self.episode.update(height, failed, s.c, self.cmd.b, s.q, self.cmd.q_ref, terms)
+        terminated = self._terminated(s, height, failed)
+        time_out = E.timed_out(self.episode_length_buf, self.max_episode_length)
+        done = terminated | time_out
+        self.episode.end(done, failed, self.episode_length_buf, self.cmd.tax)
+        extras = {
+            "time_outs": time_out & ~terminated,
+            "log": {f"/reward/{k}": v.mean() for k, v in terms.items()},
+            "episode": self.episode.sums(done, self.templates.two_three[self.cmd.tax]),
+        }
+        self.reset(done)
+        # the reset worlds' kinematics at their new state; on the CPU only when there are any
+        if self.device.type != "cpu" or bool(done.any()):
+            self.sim.kinematics(done)
+            s, ft = self._observe()
+        self.state, self.features = s, ft
+        return self._obs(s, ft), reward, done.float(), extras
+
+    def _control(self, a: torch.Tensor, s: GraspState, grasp_phase: torch.Tensor) -> None:
+        """Set the wrist's mocap target and the finger actuators' targets of the actions `a`."""
+        ac, ep = self.cfg.action, self.cfg.episode
         dq = quat_normalize(self._qid + ac.wrist_rot_scale * a[:, 3:7])
         target_pos = s.wrist_pos + quat_apply(s.wrist_quat, ac.wrist_pos_scale * a[:, :3])
         target_quat = quat_normalize(quat_mul(s.wrist_quat, dq))
         t = self.episode_length_buf
-        grasp_phase = t < self.grasp_steps  # now: t is episode_length_buf, incremented in place below
         # after the grasp phase the wrist follows the scripted lift from where the grasp left it and
         # the policy moves only the fingers: it cannot cancel the lift by pressing the object down
         start = (t == self.grasp_steps)[:, None]
@@ -356,98 +396,20 @@ class GraspEnv:
         self.sim.set("ctrl", ctrl)
         self.sim.set("mocap_pos", target_pos[:, None])
         self.sim.set("mocap_quat", target_quat[:, None])
-        self.sim.step()
-        self._fresh.zero_()
-        qpos, qvel = self.sim.get("qpos"), self.sim.get("qvel")
-        failed = self.sim.failed() | ~torch.isfinite(qpos).all(-1) | ~torch.isfinite(qvel).all(-1)
-        failed |= qvel.abs().amax(-1) > cfg.max_qvel
-        s, ft = _sanitize(*self._observe(), failed)
-        self.episode_length_buf += 1
-        ctx = R.RewardContext(
-            action=self.action, prev_action=self.prev_action, obj_start=self.obj_start,
-            obj_mass=self.obj_mass, grasp_phase=grasp_phase, control_dt=ep.control_dt,
-            **self._ctx_static,
-        )  # fmt: skip
-        terms = R.compute(s, ft, self.cmd, ctx, cfg.reward)
-        reward = torch.where(failed, torch.zeros_like(terms["total"]), terms["total"])
-        # episode bookkeeping: the paper's success, contact precision and MJE while holding
-        height = s.obj_table - self.obj_rest
-        lifted = (height >= ep.success_height) & ~failed
-        st = self._stats
-        st["hold"].copy_(torch.where(lifted, st["hold"] + ep.control_dt, torch.zeros_like(st["hold"])))
-        # the steps success_hold takes, less half a step: a float32 sum of 60 x 0.05 s is 2.9999983
-        need = math.ceil(ep.success_hold / ep.control_dt - 1e-6) - 0.5
-        self._success |= st["hold"] >= need * ep.control_dt
-        hf = lifted.float()
-        st["prec_num"] += hf * (s.c * self.cmd.b).sum(-1)
-        st["prec_den"] += hf * s.c.sum(-1)
-        st["mje"] += hf * R.mje(s.q, self.cmd.q_ref, cfg.reward.tau_eval)
-        st["hold_steps"] += hf
-        st["lift"].copy_(torch.maximum(st["lift"], torch.where(failed, 0.0, height)))
-        st["alpha_mimic"] += terms["alpha_mimic"]
-        st["r_o"] += terms["r_o"]
-        fell = height < -ep.fall_height
-        pushed = (s.obj_pos[:, :2] - self.obj_start[:, :2]).norm(dim=-1) > ep.max_object_xy
-        terminated = failed | fell | pushed
+
+    def _terminated(self, s: GraspState, height: torch.Tensor, failed: torch.Tensor) -> torch.Tensor:
+        """(W,) the episodes that end before their time: failed physics, a fallen or pushed object, and
+        with early_stop an untouched object at the end of the grasp phase or a dropped one after the lift."""
+        ep = self.cfg.episode
+        terminated = failed | E.fell(height, ep) | E.pushed(s.obj_pos, self.obj_start, ep)
         if ep.early_stop:
             n = self.episode_length_buf  # steps done, this one included
+            contacts = s.c.sum(-1)
             # a policy told the grasp type must touch with its engaged links; the baselines, with any
-            touching = (s.c * self.cmd.b).sum(-1) if cfg.obs.kind == "grit" else s.c.sum(-1)
-            untouched = (n == self.grasp_steps) & (touching == 0)
-            dropped = (n >= self.grasp_steps + self.lift_steps) & (height < ep.success_height)
-            terminated |= untouched | (dropped & (s.c.sum(-1) == 0))
-        time_out = self.episode_length_buf >= self.max_episode_length
-        done = terminated | time_out
-        self._record(done, failed)
-        self.n_failed += failed.sum()
-        extras = {
-            "time_outs": time_out & ~terminated,
-            "log": {f"/reward/{k}": v.mean() for k, v in terms.items()},
-            "episode": self._episode_sums(done),
-        }
-        self.reset(done)
-        # the reset worlds' kinematics at their new state; on the CPU only when there are any
-        if self.device.type != "cpu" or bool(done.any()):
-            self.sim.kinematics(done)
-            s, ft = self._observe()
-        self.state, self.features = s, ft
-        return self._obs(s, ft), reward, done.float(), extras
-
-    def _record(self, done: torch.Tensor, failed: torch.Tensor) -> None:
-        st = self._stats
-        hs = st["hold_steps"].clamp_min(1.0)
-        prec = torch.where(st["prec_den"] > 0, st["prec_num"] / st["prec_den"].clamp_min(1e-9), torch.nan)
-        values = {
-            "success": self._success.float(),
-            "precision": prec,
-            "mje": torch.where(st["hold_steps"] > 0, st["mje"] / hs, torch.nan),
-            "lift_height": st["lift"],
-            "length": self.episode_length_buf.float(),
-            "failed": failed.float(),
-        }
-        for k, v in values.items():
-            self.last_episode[k].copy_(torch.where(done, v, self.last_episode[k]))
-        steps = self.episode_length_buf.float().clamp_min(1.0)
-        per_episode = torch.stack((torch.ones_like(steps), values["success"], values["lift_height"],
-                                   st["alpha_mimic"] / steps, st["r_o"] / steps))  # fmt: skip
-        self.type_sums.zero_().index_add_(1, self.cmd.tax, per_episode * done.float())
-
-    def _episode_sums(self, done: torch.Tensor) -> dict[str, torch.Tensor]:
-        """Sums and counts over the episodes that ended this step (the trainer averages them)."""
-        d = done.float()
-        out = {"count": d.sum()}
-        for k in ("success", "lift_height", "failed"):
-            out[k] = (self.last_episode[k] * d).sum()
-        for k in ("precision", "mje"):
-            v = self.last_episode[k]
-            ok = d * torch.isfinite(v).float()
-            out[k] = torch.nan_to_num(v * ok).sum()
-            out[f"{k}_count"] = ok.sum()
-        small = self.templates.two_three[self.cmd.tax].float()
-        out["success_2_3"] = (self.last_episode["success"] * d * small).sum()
-        out["count_2_3"] = (d * small).sum()
-        out["per_type"] = self.type_sums
-        return out
+            touching = E.intended_contacts(s.c, self.cmd.b) if self.cfg.obs.kind == "grit" else contacts
+            terminated |= E.untouched(n, self.grasp_steps, touching)
+            terminated |= E.dropped(n, self.grasp_steps + self.lift_steps, height, contacts, ep)
+        return terminated
 
 
 def template_table(hand: HandDescription, m: mujoco.MjModel, templates: Sequence, device) -> TemplateTable:

@@ -72,12 +72,6 @@ def frame_from_axes(palm: torch.Tensor, fingers: torch.Tensor, palm_h, fingers_h
     return quat_from_matrix(world @ hand.transpose(-1, -2))
 
 
-def quat_angle(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
-    """Rotation angle between orientations a and b, in [0, pi]."""
-    d = (a * b).sum(-1).abs().clamp(max=1.0)
-    return 2.0 * torch.acos(d)
-
-
 class GridSet:
     """Per-object distance and closest-point grids, queried by trilinear interpolation.
 

@@ -22,6 +22,8 @@ from grit_cli.task.features import Features
 from grit_cli.task.geometry import quat_apply
 from grit_cli.task.state import GraspState
 
+GRAVITY = 9.81  # m/s^2: GraspXL caps each contact force at a multiple of the object's weight
+
 
 @dataclasses.dataclass
 class RewardContext:
@@ -125,22 +127,28 @@ def mje(q: torch.Tensor, q_ref: torch.Tensor, tau_eval: float) -> torch.Tensor:
 
 
 def rdg_reward(s: GraspState, ft: Features, ctx: RewardContext, cfg: RewardConfig) -> dict[str, torch.Tensor]:
-    """RobustDexGrasp's additive reward (authors' coefficients; impulses are force x control period)."""
-    # fingertips x4, the thumb tip x2, other links x1 (distance); tips x3, thumb tip x2, palm 0 (contact)
-    w_dis = torch.where(ctx.is_tip, torch.where(ctx.is_thumb, 2.0, 4.0), 1.0)
-    w_con = torch.where(ctx.is_palm, 0.0, torch.where(ctx.is_tip, torch.where(ctx.is_thumb, 2.0, 3.0), 1.0))
+    """RobustDexGrasp's additive reward (coefficients: cfg.rdg; impulses are force x control period)."""
+    c = cfg.rdg
+    tip_dis = torch.where(ctx.is_thumb, c.distance_thumb_tip, c.distance_tip)
+    w_dis = torch.where(ctx.is_tip, tip_dis, c.distance_link)
+    tip_con = torch.where(ctx.is_thumb, c.contact_thumb_tip, c.contact_tip)
+    w_con = torch.where(ctx.is_palm, c.contact_palm, torch.where(ctx.is_tip, tip_con, c.contact_link))
     imp = s.f * ctx.control_dt
     imp_un = s.f_un * ctx.control_dt
-    r_dis = -0.5 * (w_dis * ft.d_link).sum(-1)
-    r_contact = 1.5 * (w_con * s.c).sum(-1) + 1.0 * imp.clamp(max=0.1).sum(-1)
-    r_height = 0.03 * torch.log(50.0 * ft.d_table.clamp(0.002, 0.02)).sum(-1) - 1.0 * s.c_un.sum(-1)
-    r_height = r_height - 0.5 * imp_un.sum(-1)
+    r_dis = -c.distance * (w_dis * ft.d_link).sum(-1)
+    r_contact = c.contact * (w_con * s.c).sum(-1) + c.impulse * imp.clamp(max=c.impulse_clip).sum(-1)
+    heights = torch.log(c.height_scale * ft.d_table.clamp(c.height_min, c.height_max))
+    r_height = c.height * heights.sum(-1) - c.table_contact * s.c_un.sum(-1)
+    r_height = r_height - c.table_impulse * imp_un.sum(-1)
     v_w = s.v_w.norm(dim=-1)
-    wrist = -1.0 * torch.where(v_w > 0.25, 10.0 * v_w, v_w) - 0.1 * s.w_w.norm(dim=-1)
+    wrist = -c.wrist_speed * torch.where(v_w > c.wrist_fast, c.wrist_fast_factor * v_w, v_w)
+    wrist = wrist - c.wrist_angular_speed * s.w_w.norm(dim=-1)
     # object motion is penalized while grasping; in the lift the object is meant to move
     g = ctx.grasp_phase.float()
     obj = g * (
-        -15.0 * s.v_o.norm(dim=-1) - 0.2 * s.w_o.norm(dim=-1) - 5.0 * (s.obj_pos - ctx.obj_start).norm(dim=-1)
+        -c.object_speed * s.v_o.norm(dim=-1)
+        - c.object_angular_speed * s.w_o.norm(dim=-1)
+        - c.object_displacement * (s.obj_pos - ctx.obj_start).norm(dim=-1)
     )
     r_reg = wrist + obj
     return {"r_dis": r_dis, "r_contact": r_contact, "r_height": r_height, "r_reg": r_reg,
@@ -150,14 +158,16 @@ def rdg_reward(s: GraspState, ft: Features, ctx: RewardContext, cfg: RewardConfi
 def graspxl_reward(
     s: GraspState, ft: Features, cmd: GraspCommand, ctx: RewardContext, cfg: RewardConfig
 ) -> dict[str, torch.Tensor]:
-    """GraspXL's additive reward with the whole object surface graspable (no part labels here)."""
-    r_goal = -0.01 * (ft.d_w - cmd.d_trgt).norm(dim=-1) - 10.0 * ft.x_rel.norm(dim=-1)
-    cap = 5.0 * ctx.obj_mass * 9.81
+    """GraspXL's additive reward with the whole object surface graspable (coefficients: cfg.graspxl)."""
+    c = cfg.graspxl
+    r_goal = -c.direction * (ft.d_w - cmd.d_trgt).norm(dim=-1) - c.centre * ft.x_rel.norm(dim=-1)
+    cap = c.impulse_cap * ctx.obj_mass * GRAVITY
     imp = torch.minimum(s.f, cap[:, None]) * ctx.control_dt
-    contact = 1.0 * s.c.sum(-1) + 0.5 * imp.sum(-1) + 0.3 * torch.exp(-20.0 * ft.d_link).sum(-1)
-    vel = -0.001 * s.v_w.square().sum(-1) - 0.0001 * s.w_w.square().sum(-1)
-    vel = vel - 1.5 * s.v_o.square().sum(-1) - 0.01 * s.w_o.square().sum(-1)
-    r_grasp = contact + vel.clamp(min=-0.75)
+    closeness = torch.exp(-c.closeness_sharpness * ft.d_link).sum(-1)
+    contact = c.contact * s.c.sum(-1) + c.impulse * imp.sum(-1) + c.closeness * closeness
+    vel = -c.wrist_speed * s.v_w.square().sum(-1) - c.wrist_angular_speed * s.w_w.square().sum(-1)
+    vel = vel - c.object_speed * s.v_o.square().sum(-1) - c.object_angular_speed * s.w_o.square().sum(-1)
+    r_grasp = contact + vel.clamp(min=-c.velocity_floor)
     return {"r_goal": r_goal, "r_grasp": r_grasp, "total": r_goal + r_grasp}
 
 

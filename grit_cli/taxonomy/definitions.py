@@ -1,6 +1,7 @@
-"""Where template definitions come from: the package (per hand) and users' custom grasp files.
+"""Where template definitions come from: the hand's folder and users' custom grasp files.
 
-Built-in definitions of hand <name> live in grit_cli/taxonomy/<name>.py as `DEFINITIONS`. A user's
+Built-in definitions of a hand live in the grasps.toml beside its description (grit_cli/hands/<name>/,
+hands.registry): one [[grasp]] per Feix type, with feix_id, q_ref, engaged and description. A user's
 custom grasp file (TOML or JSON) holds one definition, or a list under `template`:
 
     name = "Mug Handle Hook"      # its own name (not a Feix type's)
@@ -19,7 +20,6 @@ custom grasp file (TOML or JSON) holds one definition, or a list under `template
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import json
 import tomllib
 from pathlib import Path
@@ -28,6 +28,7 @@ from typing import Any
 from grit_cli.artifacts import sha256_json
 from grit_cli.errors import GritError
 from grit_cli.hands import HandDescription
+from grit_cli.hands.registry import grasps_file
 from grit_cli.taxonomy.templates import GraspDefinition
 
 KEYS = {
@@ -46,12 +47,20 @@ KEYS = {
 
 
 def builtin_definitions(hand: HandDescription) -> tuple[GraspDefinition, ...]:
-    """The package's definitions for this hand (empty for a hand the package has none for)."""
-    try:
-        module = importlib.import_module(f"grit_cli.taxonomy.{hand.name}")
-    except ModuleNotFoundError:
+    """The definitions in the hand's grasps.toml (none for a hand without one)."""
+    path = grasps_file(hand.path)
+    if path is None:
         return ()
-    return tuple(getattr(module, "DEFINITIONS", ()))
+    try:
+        data = tomllib.loads(path.read_text())
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise GritError(f"grasp definitions {path} are not valid TOML ({e}): fix the file") from e
+    items = data.get("grasp", [])
+    if not isinstance(items, list) or not all(isinstance(x, dict) for x in items):
+        raise GritError(f"grasp definitions {path} must be a list of [[grasp]] tables: fix the file")
+    return tuple(
+        _definition(x, hand, f"{path} ([[grasp]] #{i + 1})", custom=False) for i, x in enumerate(items)
+    )
 
 
 def definitions_hash(defs: tuple[GraspDefinition, ...]) -> str:
@@ -79,14 +88,15 @@ def read_custom(path: Path, hand: HandDescription) -> list[GraspDefinition]:
     ]
 
 
-def _definition(x: dict[str, Any], hand: HandDescription, where: str) -> GraspDefinition:
+def _definition(x: dict[str, Any], hand: HandDescription, where: str, custom: bool = True) -> GraspDefinition:
+    """A definition; a custom grasp needs its own name, a built-in one is the Feix type of its feix_id."""
     unknown = sorted(set(x) - KEYS)
     if unknown:
         raise GritError(f"{where}: unknown key '{unknown[0]}' (keys: {', '.join(sorted(KEYS))}); fix it")
-    if not isinstance(x.get("name"), str) or not x["name"].strip():
+    if custom and (not isinstance(x.get("name"), str) or not x["name"].strip()):
         raise GritError(f"{where}: needs a 'name' for the custom grasp; add one")
     base = x.get("based_on", x.get("feix_id"))
-    if base is not None and (not isinstance(base, int) or isinstance(base, bool)):
+    if (base is not None or not custom) and (not isinstance(base, int) or isinstance(base, bool)):
         raise GritError(f"{where}: 'based_on' must be a Feix id (an integer 1-33); fix it")
     q = x.get("q_ref")
     if isinstance(q, list):
@@ -106,6 +116,9 @@ def _definition(x: dict[str, Any], hand: HandDescription, where: str) -> GraspDe
     vf2 = x.get("vf2")
     if vf2 is not None and (not isinstance(vf2, list) or not all(isinstance(v, int) for v in vf2)):
         raise GritError(f"{where}: 'vf2' must be a list of digits 1-5; fix it")
+    if not custom:  # the values as written: definitions_hash, and so the templates' manifest, sees them
+        return GraspDefinition(feix_id=base, q={str(k): v for k, v in q.items()}, engaged=tuple(engaged),
+                               description=str(x.get("description", "")))  # fmt: skip
     return GraspDefinition(
         feix_id=base,
         q={str(k): float(v) for k, v in q.items()},

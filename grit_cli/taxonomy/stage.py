@@ -16,7 +16,8 @@ from typing import Any
 from grit_cli import artifacts, console, paths
 from grit_cli.artifacts import TEMPLATES
 from grit_cli.errors import GritError, WorkFailed
-from grit_cli.hands import HandDescription, load_hand
+from grit_cli.hands import DEFAULT_HAND, HandDescription, load_hand
+from grit_cli.hands.registry import grasps_file
 from grit_cli.taxonomy import feix
 from grit_cli.taxonomy import templates as tpl
 from grit_cli.taxonomy.definitions import builtin_definitions, definitions_hash, read_custom
@@ -27,8 +28,8 @@ ATOL_PN = 1e-5  # m and unit: --check tolerance on p and n (forward kinematics o
 
 @dataclasses.dataclass(frozen=True)
 class TemplatesOptions:
-    hand: str = "shadow_hand"
-    """Hand name (grit_cli/hands/<name>.toml) or the path of a hand description file."""
+    hand: str = DEFAULT_HAND
+    """Hand name (grit_cli/hands/<name>/) or the path of a hand description file."""
     out: Path | None = None
     """Folder holding <hand>/ with the template files (default: taxonomies, under GRIT_HOME if set)."""
     check: bool = False
@@ -84,7 +85,7 @@ def _config(hand: HandDescription, defs) -> dict[str, Any]:
 
 def _inputs(hand: HandDescription) -> dict[str, str]:
     # Machine-independent keys, so a committed manifest stays valid on another checkout.
-    out = {f"hand/{hand.path.name}": artifacts.sha256_file(hand.path)}
+    out = {f"hand/{hand.name}.toml": artifacts.sha256_file(hand.path)}
     for f in hand.source_files():
         out[f"mjcf/{f.name}"] = artifacts.sha256_file(f)
     return out
@@ -116,7 +117,7 @@ def build_all(hand: HandDescription, defs) -> list[tpl.Template]:
     out = []
     with console.progress(f"templates for {hand.name}", len(defs) or None) as advance:
         for d in defs:
-            t = tpl.build(hand, d, f"definition of Feix type {d.feix_id} in grit_cli/taxonomy/{hand.name}.py")
+            t = tpl.build(hand, d, f"definition of Feix type {d.feix_id} in {grasps_file(hand.path)}")
             found = tpl.problems(t, hand, model, data)
             if found:
                 raise WorkFailed(f"the package's template {t.slug} for {hand.name} is invalid: {found[0]}")

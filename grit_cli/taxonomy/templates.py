@@ -19,9 +19,9 @@ from typing import Any
 import numpy as np
 
 from grit_cli import paths
-from grit_cli.artifacts import TEMPLATE_JSON_SCHEMA
+from grit_cli.artifacts import TEMPLATE_JSON_SCHEMA, read_json
 from grit_cli.errors import GritError
-from grit_cli.hands import HandDescription, load_hand
+from grit_cli.hands import DEFAULT_HAND, HandDescription, load_hand
 from grit_cli.taxonomy import feix
 
 SCHEMA = TEMPLATE_JSON_SCHEMA
@@ -194,12 +194,9 @@ def dumps(data: dict[str, Any]) -> str:
 def read(path: Path, hand: HandDescription) -> Template:
     """Parse one template file (no physics checks; see `validate`)."""
     fix = "run grit templates to rewrite it" if _is_builtin_name(path) else "fix or remove the file"
-    try:
-        data = json.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise GritError(f"template {path} does not exist: run grit templates") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise GritError(f"template {path} is not valid JSON ({e}): {fix}") from e
+    if not Path(path).is_file():
+        raise GritError(f"template {path} does not exist: run grit templates")
+    data = read_json(path, fix, what="a template", schema=SCHEMA)
 
     def need(key: str, kind: type | tuple[type, ...]):
         if key not in data:
@@ -209,8 +206,6 @@ def read(path: Path, hand: HandDescription) -> Template:
             raise GritError(f"template {path}: '{key}' has the wrong type: {fix}")
         return v
 
-    if need("schema", int) != SCHEMA:
-        raise GritError(f"template {path} has schema {data['schema']}, this grit reads {SCHEMA}: {fix}")
     if need("hand", str) != hand.name:
         raise GritError(f"template {path} is for hand '{data['hand']}', not '{hand.name}': move it")
     if list(need("actuators", list)) != list(hand.actuator_keys):
@@ -407,7 +402,7 @@ def folder_for(hand: HandDescription, root: Path | None = None) -> Path:
 
 
 def load_templates(
-    hand: str | HandDescription = "shadow_hand",
+    hand: str | HandDescription = DEFAULT_HAND,
     names: str | Iterable[str | int] = "all",
     folder: Path | None = None,
     check: bool = True,

@@ -9,8 +9,9 @@ splits it deterministically into contiguous blocks.
 Trials run on all worlds at once. World w shows object w % nobject, so each object's trials are
 dealt (in a seeded random order, which mixes taxonomies and directions in every round) to the
 worlds showing it; a world starts its next trial when its episode ends. The trial's taxonomy and
-approach go into `env.forced` before the reset that starts it, and its measurements come from
-`env.last_episode` in the step where it ends.
+approach are the env's next trial (`GraspEnv.next_trials`) before the reset that starts it, and its
+measurements (grit_cli.task.episode's TRIAL_KEYS) come from `env.last_episode` in the step where it
+ends. grit eval (grit_cli.eval) and distillation's closing check both run it.
 """
 
 from __future__ import annotations
@@ -19,14 +20,44 @@ import dataclasses
 import math
 import time
 from collections.abc import Callable, Sequence
+from typing import Any, Protocol
 
 import numpy as np
 import torch
 
 from grit_cli.config import positive, signed
-from grit_cli.eval.policies import reset_policy
-from grit_cli.eval.trials import empty_columns
-from grit_cli.task.env import EPISODE_KEYS
+from grit_cli.task.episode import TRIAL_KEYS
+
+
+class Policy(Protocol):
+    """Actions (W, 7 + D) in [-1, 1] from the env's observations; may offer `bind(env)` and `reset(done)`."""
+
+    def __call__(self, obs: Any) -> torch.Tensor: ...
+
+
+def reset_policy(policy: Any, done: torch.Tensor) -> None:
+    """Clear a recurrent policy's memory in the worlds that start a new episode."""
+    reset = getattr(policy, "reset", None)
+    if callable(reset):
+        reset(done)
+
+
+@dataclasses.dataclass(frozen=True)
+class TrialStart:
+    """What fixes the episodes the worlds start next: (W,) tensors on the env's device, None where the
+    env draws it as in training."""
+
+    taxonomy: torch.Tensor | None = None
+    """Template index (long)."""
+    azimuth: torch.Tensor | None = None
+    """Approach azimuth (rad)."""
+    elevation: torch.Tensor | None = None
+    """Approach elevation above the table plane (rad)."""
+    yaw: torch.Tensor | None = None
+    """Object yaw about the table normal (rad)."""
+    key: torch.Tensor | None = None
+    """Keys the random draws of the start (wrist offset, standoff, roll; long): a trial starts the same
+    way whatever world, batch or shard runs it."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -115,9 +146,14 @@ def world_count(nobject: int, ntrials: int, cap: int) -> int:
     return max(w, nobject)
 
 
+# the trial list's columns that a result repeats (object: as given, an index into the env's objects)
+SCHEDULE = ("object", "taxonomy", "direction", "trial", "index")
+
+
 @dataclasses.dataclass
 class ProtocolResult:
-    columns: dict[str, np.ndarray]  # empty_columns() filled for the trials given
+    # per trial: SCHEDULE, the TRIAL_KEYS measured, and world, azimuth, elevation, seed
+    columns: dict[str, np.ndarray]
     seconds: float  # wall time of the protocol loop (after warm-up)
     env_steps: int  # environment steps (each steps every world)
     num_envs: int
@@ -125,7 +161,7 @@ class ProtocolResult:
 
 def run_protocol(
     env,
-    policy,
+    policy: Policy,
     trials: dict[str, np.ndarray],
     cfg: ProtocolConfig,
     seed: int,
@@ -153,13 +189,7 @@ def run_protocol(
 
     def force(rows: torch.Tensor) -> None:
         safe = rows.clamp_min(0)  # idle worlds (row -1) repeat a valid command; their results are dropped
-        env.forced = {
-            "tax": tax_of[safe],
-            "azimuth": az_of[safe],
-            "elevation": el,
-            "yaw": yaw,
-            "trial": key_of[safe],
-        }
+        env.next_trials(TrialStart(tax_of[safe], az_of[safe], el, yaw, key_of[safe]))
 
     cur = queue[:, 0].clone()
     force(cur)
@@ -167,12 +197,10 @@ def run_protocol(
     for _ in range(cfg.warmup_steps):
         env.step(zero)
     everything = torch.ones(W, dtype=torch.bool, device=dev)
-    env.reset(everything)
-    env.sim.kinematics()
-    env.state, env.features = env._observe()
+    env.start()
     reset_policy(policy, everything)
     # measurements of trial row r land in results[r]; row N is where idle worlds write
-    results = torch.full((N + 1, len(EPISODE_KEYS)), math.nan, device=dev)
+    results = torch.full((N + 1, len(TRIAL_KEYS)), math.nan, device=dev)
     started = torch.zeros((N + 1, 4), device=dev)  # world, commanded tax, azimuth, elevation
 
     def mark_started(mask: torch.Tensor) -> None:
@@ -201,8 +229,8 @@ def run_protocol(
         if recorder is not None:
             recorder.finish(d)
         rows = torch.where(d & (cur >= 0), cur, N)
-        results[rows] = torch.stack([env.last_episode[k] for k in EPISODE_KEYS], -1)
-        # the worlds that ended were reset by the step into their next trial (forced = nxt)
+        results[rows] = torch.stack([env.last_episode[k] for k in TRIAL_KEYS], -1)
+        # the worlds that ended were reset by the step into their next trial (nxt)
         ptr += d.long()
         cur = torch.where(d, nxt, cur)
         mark_started(d)
@@ -220,11 +248,9 @@ def run_protocol(
             if steps > max_steps:
                 raise RuntimeError(f"protocol did not finish in {max_steps} steps ({remaining} worlds busy)")
     seconds = time.perf_counter() - t0
-    cols = empty_columns(N)
-    for k in ("object", "taxonomy", "direction", "trial", "index"):
-        cols[k] = trials[k]
+    cols = {k: trials[k] for k in SCHEDULE}
     res = results[:N].cpu().numpy()
-    for j, k in enumerate(EPISODE_KEYS):
+    for j, k in enumerate(TRIAL_KEYS):
         cols[k] = res[:, j]
     st = started[:N].cpu().numpy()
     cols["world"], cols["azimuth"], cols["elevation"] = st[:, 0].round().astype(np.int32), st[:, 2], st[:, 3]
