@@ -19,7 +19,7 @@ import re
 import shutil
 import sys
 import uuid
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -476,15 +476,22 @@ def verify_outputs(folder: str | os.PathLike, manifest: Manifest) -> list[str]:
 
 
 def up_to_date(
-    folder: str | os.PathLike, kind: ArtifactKind, config: Mapping[str, Any], inputs: Mapping[str, str]
+    folder: str | os.PathLike,
+    kind: ArtifactKind,
+    config: Mapping[str, Any],
+    inputs: Mapping[str, str],
+    upgrade: Callable[[dict[str, Any]], dict[str, Any]] | None = None,
 ) -> bool:
-    """True when `folder` holds a valid artifact made from the same config and inputs."""
+    """True when `folder` holds a valid artifact made from the same config and inputs. `upgrade` reads
+    the stored config as the current code would (keys added since filled in), so that a new key whose
+    value is what the artifact was made with does not make it stale."""
     try:
         m = read_manifest(folder, kind)
+        stored = upgrade(m.config) if upgrade is not None else m.config
     except GritError:
         return False
     return (
-        sha256_json(m.config) == sha256_json(dict(config))
+        sha256_json(stored) == sha256_json(dict(config))
         and m.inputs == dict(inputs)
         and m.grit_version == __version__
         and not verify_outputs(folder, m)

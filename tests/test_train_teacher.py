@@ -235,6 +235,26 @@ def test_same_command_again_is_up_to_date(tiny_run, object_set: Path):
     assert {p.name for p in (run / "checkpoints").iterdir()} == {"model_0.pt", "model_1.pt"}
 
 
+def test_a_run_stored_before_a_key_existed_stays_up_to_date(tiny_run, object_set: Path, tmp_path: Path):
+    """A key added since (the baselines' coefficients) with the value the run was made with: still current."""
+    tmp, run, _ = tiny_run
+    shutil.copytree(run, tmp_path / "runs" / "tiny")
+    manifest = tmp_path / "runs" / "tiny" / "manifest.json"
+    data = json.loads(manifest.read_text())
+    reward = data["config"]["config"]["task"]["reward"]
+    assert {"rdg", "graspxl"} <= set(reward)
+    del reward["rdg"], reward["graspxl"]
+    manifest.write_text(json.dumps(data))
+    r = train(tmp_path, "--iterations", "2", "--json", objects=object_set)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["skipped"] is True
+    # a key whose stored (legacy) value differs from today's default does make it stale
+    data["config"]["config"]["task"]["physics"].pop("finger_kp_scale")
+    manifest.write_text(json.dumps(data))
+    r = train(tmp_path, "--iterations", "2", "--json", objects=object_set)
+    assert r.returncode == 2 and "already holds a run" in r.stderr
+
+
 def test_missing_object_set_fails_with_one_sentence(tmp_path: Path, menagerie_root: Path):
     r = train(tmp_path, "--iterations", "1", objects=tmp_path / "objects" / "nope")
     assert r.returncode == 2

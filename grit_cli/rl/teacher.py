@@ -105,7 +105,7 @@ def _prepare_run(opts: TrainTeacherOptions, options: dict, cfg: TeacherConfig, i
         run.path.rmdir()
     if run.path.exists():
         expected = manifest_config(options, cfg, opts.iterations)
-        if not opts.force and up_to_date(run.path, TEACHER, expected, inputs.hashes()):
+        if not opts.force and up_to_date(run.path, TEACHER, expected, inputs.hashes(), _upgrade_manifest):
             return "skip", str(run.path)
         if not opts.force:
             raise GritError(f"{run.path} already holds a run: continue it with --resume {run.path}, "
@@ -113,6 +113,13 @@ def _prepare_run(opts: TrainTeacherOptions, options: dict, cfg: TeacherConfig, i
         run.remove()
     run.path.mkdir(parents=True)
     return "train", str(run.path)
+
+
+def _upgrade_manifest(stored: dict[str, Any]) -> dict[str, Any]:
+    """A stored manifest config with its TeacherConfig read as this version reads it (from_dict)."""
+    if not isinstance(stored, dict) or not isinstance(stored.get("config"), dict):
+        return stored
+    return {**stored, "config": to_dict(from_dict(stored["config"], "the run's manifest"))}
 
 
 def manifest_config(options: dict, cfg: TeacherConfig, iterations: int) -> dict[str, Any]:
