@@ -125,7 +125,9 @@ class ObservationConfig:
     """Contact forces are observed as log1p(f / force_scale)."""
     phase: bool = False
     """Append the episode phase to the actor's observation (grit only): the grasp phase's elapsed
-    fraction and the lift's. Without it the actor infers the lift from the wrist's motion."""
+    fraction and the lift's. Without it the actor infers the lift from the wrist's motion. Off by
+    measurement: on top of the defaults it learned less and kept the template worse (learnability row B4,
+    BENCHMARKS.md: alpha_mimic 0.41 against 0.66)."""
 
 
 @dataclasses.dataclass(frozen=True)
