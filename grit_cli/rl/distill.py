@@ -135,17 +135,13 @@ def to_rsl_rl(cfg: DistillConfig, layout, teacher_rsl: dict, bc_iterations: int,
     }  # fmt: skip
 
 
+# a stored student manifest read as this version reads it (DistillConfig keys added since: defaults)
+_UPGRADE = lifecycle.manifest_upgrade(functools.partial(build, DistillConfig))
+
+
 def manifest_config(options: dict, cfg: DistillConfig) -> dict[str, Any]:
     """What a student run's manifest records as its config (the skip logic compares it)."""
     return {"options": dict(options), "config": to_dict(cfg)}
-
-
-def _upgrade_manifest(stored: dict[str, Any]) -> dict[str, Any]:
-    """A stored manifest config with its DistillConfig read as this version reads it (keys added since
-    get their defaults)."""
-    if not isinstance(stored, dict) or not isinstance(stored.get("config"), dict):
-        return stored
-    return {**stored, "config": to_dict(build(DistillConfig, stored["config"], "the run's manifest"))}
 
 
 def _target(opts: DistillOptions, options: dict, cfg: DistillConfig, inputs: dict) -> tuple[str, Any]:
@@ -169,7 +165,7 @@ def _target(opts: DistillOptions, options: dict, cfg: DistillConfig, inputs: dic
                 raise GritError(f"{run.path} holds something that is not a student run, so --force "
                                 "will not delete it: pick another --name") from None  # fmt: skip
         return "new", run
-    if up_to_date(run.path, STUDENT, manifest_config(options, cfg), inputs, _upgrade_manifest):
+    if up_to_date(run.path, STUDENT, manifest_config(options, cfg), inputs, _UPGRADE):
         return "skip", run
     raise GritError(f"{run.path} already holds a run: continue it with --resume {run.path}, "
                     "start it over with --force, or pick another --name")  # fmt: skip

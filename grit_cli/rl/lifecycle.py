@@ -13,13 +13,27 @@ import datetime as _dt
 import io
 import math
 import sys
+from collections.abc import Callable
 from typing import Any
 
 from grit_cli import console
+from grit_cli.config import to_dict
 from grit_cli.errors import GritError
 from grit_cli.rl.metrics import MetricsTable
 from grit_cli.rl.progress import ProgressLine
 from grit_cli.rl.runner import StopTraining, stop_on_signals
+
+
+def manifest_upgrade(read: Callable[[dict[str, Any], str], Any]) -> Callable[[dict], dict]:
+    """For artifacts.up_to_date: a stored run manifest's config with its "config" read by `read` (the
+    command's config reader), as this version reads it: keys added since get the values they imply."""
+
+    def upgrade(stored: dict) -> dict:
+        if not isinstance(stored, dict) or not isinstance(stored.get("config"), dict):
+            return stored
+        return {**stored, "config": to_dict(read(stored["config"], "the run's manifest"))}
+
+    return upgrade
 
 
 def resolve_backend(backend: str, device: str) -> str:

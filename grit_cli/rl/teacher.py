@@ -105,7 +105,7 @@ def _prepare_run(opts: TrainTeacherOptions, options: dict, cfg: TeacherConfig, i
         run.path.rmdir()
     if run.path.exists():
         expected = manifest_config(options, cfg, opts.iterations)
-        if not opts.force and up_to_date(run.path, TEACHER, expected, inputs.hashes(), _upgrade_manifest):
+        if not opts.force and up_to_date(run.path, TEACHER, expected, inputs.hashes(), _UPGRADE):
             return "skip", str(run.path)
         if not opts.force:
             raise GritError(f"{run.path} already holds a run: continue it with --resume {run.path}, "
@@ -115,11 +115,8 @@ def _prepare_run(opts: TrainTeacherOptions, options: dict, cfg: TeacherConfig, i
     return "train", str(run.path)
 
 
-def _upgrade_manifest(stored: dict[str, Any]) -> dict[str, Any]:
-    """A stored manifest config with its TeacherConfig read as this version reads it (from_dict)."""
-    if not isinstance(stored, dict) or not isinstance(stored.get("config"), dict):
-        return stored
-    return {**stored, "config": to_dict(from_dict(stored["config"], "the run's manifest"))}
+# a stored teacher manifest read as this version reads it (from_dict: keys added since)
+_UPGRADE = lifecycle.manifest_upgrade(from_dict)
 
 
 def manifest_config(options: dict, cfg: TeacherConfig, iterations: int) -> dict[str, Any]:
