@@ -29,7 +29,7 @@ ALLOWED: dict[str, set[str]] = {
         "hands": "errors",
         "taxonomy": "artifacts console errors hands paths",
         "sim": "artifacts config console hands paths",
-        "task": "config hands sim",
+        "task": "artifacts assets config errors hands sim taxonomy",
         "assets": "artifacts config console errors paths pointcloud sim",
         "plan": "artifacts assets config console errors paths pointcloud taxonomy",
         "rl": "artifacts assets config console errors hands paths sim task taxonomy",

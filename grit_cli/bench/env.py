@@ -157,14 +157,11 @@ def profile_env(env, steps: int, folder: Path) -> Path:
 
 
 def run_env_bench(opts: EnvBenchOptions) -> list[dict[str, float]]:
-    from grit_cli.assets.objectset import load_object_set
-    from grit_cli.hands import load_hand
     from grit_cli.task.env import GraspEnv
-    from grit_cli.taxonomy.templates import load_templates
+    from grit_cli.task.inputs import load_inputs
 
-    hand = load_hand(opts.hand)
-    templates = load_templates(hand, "all")
-    objects = list(load_object_set(opts.objects))
+    inputs = load_inputs(opts.hand, opts.objects)
+    hand, templates, objects = inputs.hand, inputs.templates, inputs.objects
     rows = []
     device = opts.device if opts.backend == "warp" else f"cpu ({os.cpu_count()} cores)"
     for n in opts.num_envs:

@@ -111,15 +111,12 @@ def _object_pose(model, data, hand, scene, obj, p_centre: np.ndarray, q_start: n
 
 def run_grip_bench(opts: GripBenchOptions) -> list[dict]:
     """One row per (template, object, mass): held, slip, peak actuator force / range, peak speed."""
-    from grit_cli.assets.objectset import load_object_set
-    from grit_cli.hands import load_hand
     from grit_cli.sim.scene import build_scene
     from grit_cli.task.env import open_pose, start_pose, template_table
-    from grit_cli.taxonomy.templates import load_templates
+    from grit_cli.task.inputs import load_inputs
 
-    hand = load_hand(opts.hand)
-    templates = load_templates(hand, opts.taxonomy)
-    objects = list(load_object_set(opts.objects))
+    inputs = load_inputs(opts.hand, opts.objects, taxonomy=opts.taxonomy)
+    hand, templates, objects = inputs.hand, inputs.templates, inputs.objects
     if opts.only:
         missing = sorted(set(opts.only) - {o.name for o in objects})
         if missing:

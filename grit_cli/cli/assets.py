@@ -10,8 +10,8 @@ import typer
 
 from grit_cli import console
 from grit_cli.assets.options import AssetsOptions, ObjectOptions
-from grit_cli.cli.common import ConfigFile, Debug, Force, Json, Quiet, Set, setup
-from grit_cli.config import field_help, resolve
+from grit_cli.cli.common import Shared, shared_options
+from grit_cli.config import field_help
 
 SOURCES = ("builtin", "dir", "ycb", "objaverse")
 
@@ -59,6 +59,7 @@ def format_table(summary: dict) -> str:
 
 def register(app: typer.Typer) -> None:
     @app.command("assets", epilog=_set_keys())
+    @shared_options()
     def assets(
         source: Annotated[
             str | None, typer.Option("--source", help=_H["source"] + f" ({', '.join(SOURCES)})")
@@ -77,12 +78,7 @@ def register(app: typer.Typer) -> None:
         ] = None,
         download_dir: Annotated[Path | None, typer.Option("--download-dir", help=_H["download_dir"])] = None,
         base_url: Annotated[str | None, typer.Option("--base-url", help=_H["base_url"])] = None,
-        force: Force = False,
-        config: ConfigFile = None,
-        set_: Set = None,
-        quiet: Quiet = False,
-        json: Json = False,
-        debug: Debug = False,
+        shared: Shared = Shared(),
     ) -> None:
         """Build objects/<set>/: objects.h5 (hulls, surface points, grids, mass, inertia), meshes/, manifest.
 
@@ -98,8 +94,7 @@ def register(app: typer.Typer) -> None:
         from grit_cli.assets.build import run_assets
         from grit_cli.errors import GritError
 
-        setup(quiet, json, debug)
-        opts = resolve(AssetsOptions, config, set_ or [])
+        opts = shared.resolve(AssetsOptions)
         if source is not None and source not in SOURCES:
             raise GritError(f"unknown --source '{source}': use one of {', '.join(SOURCES)}")
         given = {
@@ -118,7 +113,7 @@ def register(app: typer.Typer) -> None:
             opts,
             **{k: v for k, v in given.items() if v is not None},
             only=tuple(only) if only else opts.only,
-            force=force or opts.force,
+            force=shared.force or opts.force,
         )
         if not 0.0 <= opts.test_fraction < 1.0:
             raise GritError(f"--test-fraction must be in [0, 1), not {opts.test_fraction}")

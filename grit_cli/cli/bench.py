@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from grit_cli import console, paths
-from grit_cli.cli.common import Debug, Json, Quiet, Set, setup
+from grit_cli.cli.common import Shared, shared_options
 from grit_cli.errors import GritError
 
 
@@ -17,6 +17,7 @@ def register(app: typer.Typer) -> None:
     app.add_typer(bench, name="bench")
 
     @bench.command("env")
+    @shared_options("quiet", "json", "debug")
     def env(
         objects: Annotated[str, typer.Option(help="Object set: a name under objects/ or a folder.")] = "ycb",
         backend: Annotated[str, typer.Option(help="warp (MuJoCo Warp) or cpu (mujoco.batch).")] = "warp",
@@ -28,16 +29,13 @@ def register(app: typer.Typer) -> None:
             Path | None,
             typer.Option(help="Folder: also write a torch profiler trace and op table per world count."),
         ] = None,
-        quiet: Quiet = False,
-        json_output: Json = False,
-        debug: Debug = False,
+        shared: Shared = Shared(),
     ) -> None:
         """Environment steps/s beside the bare physics step of the same model, per world count."""
         from grit_cli.artifacts import write_json_atomic
         from grit_cli.bench.env import EnvBenchOptions, run_env_bench, table
         from grit_cli.rl.distributed import Dist, resolve_device
 
-        setup(quiet, json_output, debug)
         paths.check_file_out(out, "--out")
         if backend not in ("warp", "cpu"):
             raise GritError(f"unknown backend '{backend}': use warp or cpu")
@@ -55,6 +53,7 @@ def register(app: typer.Typer) -> None:
         console.result({"rows": rows}, table(rows))
 
     @bench.command("plan-depth")
+    @shared_options("quiet", "json", "debug")
     def plan_depth(
         mesh_dir: Annotated[
             Path, typer.Option("--mesh-dir", help="Meshes with a manifest.json (names, files, categories).")
@@ -63,9 +62,7 @@ def register(app: typer.Typer) -> None:
         out: Annotated[
             Path | None, typer.Option(help="Also write the rows and summary as JSON here.")
         ] = None,
-        quiet: Quiet = False,
-        json_output: Json = False,
-        debug: Debug = False,
+        shared: Shared = Shared(),
     ) -> None:
         """How well grit plan measures objects from one rendered RGB-D view, against their meshes."""
         import dataclasses
@@ -73,7 +70,6 @@ def register(app: typer.Typer) -> None:
         from grit_cli.artifacts import write_json_atomic
         from grit_cli.bench.plan_depth import format_summary, run_plan_depth_bench, summary
 
-        setup(quiet, json_output, debug)
         paths.check_file_out(out, "--out")
         rows = run_plan_depth_bench(mesh_dir, tuple(only or ()))
         result = {"summary": summary(rows), "rows": [dataclasses.asdict(r) for r in rows]}
@@ -82,6 +78,7 @@ def register(app: typer.Typer) -> None:
         console.result(result, format_summary(result["summary"]))
 
     @bench.command("grip")
+    @shared_options("set_", "quiet", "json", "debug")
     def grip(
         objects: Annotated[str, typer.Option(help="Object set: a name under objects/ or a folder.")] = "ycb6",
         only: Annotated[
@@ -94,11 +91,8 @@ def register(app: typer.Typer) -> None:
         orientation: Annotated[str, typer.Option(help="Wrist orientations: down, side or down,side.")] = (
             "down,side"
         ),
-        set_: Set = None,
         out: Annotated[Path | None, typer.Option(help="Also write trials and summary as JSON.")] = None,
-        quiet: Quiet = False,
-        json_output: Json = False,
-        debug: Debug = False,
+        shared: Shared = Shared(),
     ) -> None:
         """Grip feasibility, no learning: each template closed by a scripted controller under the task's
         action law, lifted and held 3 s in the air; the heaviest object mass it holds.
@@ -108,10 +102,9 @@ def register(app: typer.Typer) -> None:
         """
         from grit_cli.artifacts import write_json_atomic
         from grit_cli.bench.grip import ORIENTATIONS, GripBenchOptions, run_grip_bench, summarize, table
-        from grit_cli.config import check_options, resolve
+        from grit_cli.config import check_options
         from grit_cli.task.config import TaskConfig
 
-        setup(quiet, json_output, debug)
         paths.check_file_out(out, "--out")
         try:
             mass = tuple(float(x) for x in masses.split(",") if x.strip())
@@ -124,7 +117,7 @@ def register(app: typer.Typer) -> None:
         if not oris or bad:
             raise GritError(f"unknown --orientation '{orientation}': use down, side or down,side")
         tax = "all" if taxonomy == "all" else tuple(t.strip() for t in taxonomy.split(",") if t.strip())
-        task = resolve(TaskConfig, overrides=set_ or ())
+        task = shared.resolve(TaskConfig)
         opts = GripBenchOptions(objects=objects, only=tuple(only or ()), taxonomy=tax, masses=mass,
                                 orientations=oris, task=task)  # fmt: skip
         check_options(opts)

@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from grit_cli import console, paths
-from grit_cli.cli.common import ConfigFile, Debug, Force, Json, Quiet, Set, setup
+from grit_cli.cli.common import Shared, shared_options
 from grit_cli.config import check_options, field_help
 from grit_cli.errors import GritError
 from grit_cli.rl.student_config import DistillOptions
@@ -46,6 +46,7 @@ def format_summary(s: dict) -> str:
 
 def register(app: typer.Typer) -> None:
     @app.command("distill")
+    @shared_options()
     def distill(
         teacher: Annotated[Path | None, typer.Option("--teacher", help=_H["teacher"], metavar="RUN")] = None,
         objects: Annotated[str | None, typer.Option("--objects", help=_H["objects"], metavar="SET")] = None,
@@ -63,12 +64,7 @@ def register(app: typer.Typer) -> None:
         name: Annotated[str | None, typer.Option("--name", help=_H["name"])] = None,
         out: Annotated[Path | None, typer.Option("--out", help=_H["out_dir"], metavar="DIR")] = None,
         resume: Annotated[Path | None, typer.Option("--resume", help=_H["resume"], metavar="RUN")] = None,
-        force: Force = False,
-        config: ConfigFile = None,
-        set_: Set = None,
-        quiet: Quiet = False,
-        json: Json = False,
-        debug: Debug = False,
+        shared: Shared = Shared(),
     ) -> None:
         """Distill a teacher run into a student that sees only what a robot can measure.
 
@@ -83,7 +79,6 @@ def register(app: typer.Typer) -> None:
         """
         from grit_cli.rl.distill import run_distill
 
-        setup(quiet, json, debug)
         if backend not in ("auto", "warp", "cpu"):
             raise GritError(f"unknown --backend '{backend}': use auto, warp or cpu")
         if split is not None and split not in ("train", "test", "all"):
@@ -93,7 +88,8 @@ def register(app: typer.Typer) -> None:
         opts = DistillOptions(
             teacher=teacher, objects=objects, split=split, num_envs=num_envs, bc_iterations=bc_iterations,
             rl_iterations=rl_iterations, seed=seed, device=device, backend=backend, name=name or "",
-            out_dir=out, resume=resume, force=force, config_file=config, overrides=tuple(set_ or []),
+            out_dir=out, resume=resume, force=shared.force, config_file=shared.config,
+            overrides=shared.overrides,
         )  # fmt: skip
         check_options(opts)
         if name:

@@ -8,8 +8,8 @@ from typing import Annotated
 import typer
 
 from grit_cli import console
-from grit_cli.cli.common import ConfigFile, Debug, Force, Json, Quiet, Set, setup
-from grit_cli.config import check_options, resolve
+from grit_cli.cli.common import Shared, shared_options
+from grit_cli.config import check_options
 from grit_cli.errors import GritError
 
 
@@ -55,6 +55,7 @@ def _text(s: dict) -> str:
 
 def register(app: typer.Typer) -> None:
     @app.command("eval")
+    @shared_options()
     def evaluate(
         paths: Annotated[
             list[Path] | None,
@@ -131,12 +132,7 @@ def register(app: typer.Typer) -> None:
                 help="Compare the evaluations (or runs) given as arguments, with the paper's figures.",
             ),
         ] = False,
-        force: Force = False,
-        config: ConfigFile = None,
-        set_: Set = None,
-        quiet: Quiet = False,
-        json: Json = False,
-        debug: Debug = False,
+        shared: Shared = Shared(),
     ) -> None:
         """Evaluate a policy with the paper's protocol: per object and taxonomy 8 approach directions x 30
         randomized trials; success, contact precision and MJE; tables, plots, videos.
@@ -146,7 +142,6 @@ def register(app: typer.Typer) -> None:
         plots/, success_table.json (for grit plan --success-table), report.md and videos/. Protocol keys
         go through --set, e.g. --set protocol.trials=10 --set protocol.elevation_deg=45.
         """
-        setup(quiet, json, debug)
         from grit_cli.eval.run import EvalConfig, EvalOptions
 
         paths = list(paths or [])
@@ -172,7 +167,7 @@ def register(app: typer.Typer) -> None:
             raise GritError(
                 "grit eval takes one RUN (a run folder or scripted:reach-close); use --compare for several"
             )
-        cfg = resolve(EvalConfig, config, set_ or [])
+        cfg = shared.resolve(EvalConfig)
         opts = EvalOptions(
             run=str(paths[0]),
             objects=objects or "ycb",
@@ -188,7 +183,7 @@ def register(app: typer.Typer) -> None:
             shard=shard,
             video=video,
             task_set=tuple(task_set or ()),
-            force=force,
+            force=shared.force,
             config=cfg,
         )
         check_options(opts)

@@ -9,7 +9,7 @@ from pathlib import Path
 import typer
 
 from grit_cli import __version__, console, paths
-from grit_cli.cli.common import Debug, Json, Quiet, setup
+from grit_cli.cli.common import Shared, shared_options
 
 DEPENDENCIES = (
     "mujoco",
@@ -86,9 +86,9 @@ def torch_devices() -> list[str]:
 
 def register(app: typer.Typer) -> None:
     @app.command("info")
-    def info(quiet: Quiet = False, json: Json = False, debug: Debug = False) -> None:
+    @shared_options("quiet", "json", "debug")
+    def info(shared: Shared = Shared()) -> None:
         """Print grit's version, its dependencies' versions, the devices seen and artifact locations."""
-        setup(quiet, json, debug)
         summary = {
             "grit": __version__,
             "python": platform.python_version(),

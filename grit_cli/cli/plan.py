@@ -8,8 +8,8 @@ from typing import Annotated
 import typer
 
 from grit_cli import console
-from grit_cli.cli.common import ConfigFile, Debug, Force, Json, Quiet, Set, setup
-from grit_cli.config import check_options, field_help, resolve
+from grit_cli.cli.common import Shared, shared_options
+from grit_cli.config import check_options, field_help
 from grit_cli.errors import GritError
 
 
@@ -34,6 +34,7 @@ def register(app: typer.Typer) -> None:
     Opt = typer.Option
 
     @app.command("plan")
+    @shared_options()
     def plan_cmd(
         image: Annotated[list[Path] | None, Opt("--image", "-i", help=h["images"])] = None,
         task: Annotated[str | None, Opt("--task", "-t", help=h["task"])] = None,
@@ -58,12 +59,7 @@ def register(app: typer.Typer) -> None:
         taxonomy_set: Annotated[str | None, Opt(help=h["taxonomy_set"] + " Comma-separated.")] = None,
         success_table: Annotated[Path | None, Opt(help=h["success_table"])] = None,
         out: Annotated[Path | None, Opt("--out", "-o", help=h["out"])] = None,
-        config: ConfigFile = None,
-        set_: Set = None,
-        force: Force = False,
-        quiet: Quiet = False,
-        json_output: Json = False,
-        debug: Debug = False,
+        shared: Shared = Shared(),
     ) -> None:
         """Choose the grasp (Feix type + wrist orientation) for an image and a task, with a VLM
         (Gemini, any OpenAI-compatible server) or offline from the object's geometry.
@@ -72,8 +68,7 @@ def register(app: typer.Typer) -> None:
         """
         from grit_cli.plan.planner import run_plan
 
-        setup(quiet, json_output, debug)
-        opts = resolve(PlanOptions, config, set_ or [])
+        opts = shared.resolve(PlanOptions)
         given = {
             "images": tuple(image) if image else None,
             "task": task,
@@ -106,7 +101,7 @@ def register(app: typer.Typer) -> None:
         check_options(
             opts, {"timeout_s": "--timeout"}
         )  # the ranges of the fields (--timeout -1, --attempts 0)
-        result = run_plan(opts, force=force)
+        result = run_plan(opts, force=shared.force)
         summary = result.summary()
         lines = []
         for name, p in summary["plans"].items():

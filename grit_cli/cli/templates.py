@@ -9,8 +9,8 @@ from typing import Annotated
 import typer
 
 from grit_cli import console
-from grit_cli.cli.common import ConfigFile, Debug, Force, Json, Quiet, Set, setup
-from grit_cli.config import field_help, resolve
+from grit_cli.cli.common import Shared, shared_options
+from grit_cli.config import field_help
 from grit_cli.taxonomy.stage import TemplatesOptions, run_templates
 
 _HELP = field_help(TemplatesOptions)
@@ -18,6 +18,7 @@ _HELP = field_help(TemplatesOptions)
 
 def register(app: typer.Typer) -> None:
     @app.command("templates")
+    @shared_options()
     def templates(
         hand: Annotated[str | None, typer.Option("--hand", help=_HELP["hand"])] = None,
         out: Annotated[Path | None, typer.Option("--out", help=_HELP["out"])] = None,
@@ -26,25 +27,19 @@ def register(app: typer.Typer) -> None:
         add: Annotated[
             list[Path] | None, typer.Option("--add", help=_HELP["add"] + " (repeatable)", metavar="FILE")
         ] = None,
-        force: Force = False,
-        config: ConfigFile = None,
-        set_: Set = None,
-        quiet: Quiet = False,
-        json: Json = False,
-        debug: Debug = False,
+        shared: Shared = Shared(),
     ) -> None:
         """Write taxonomies/<hand>/*.json from the package's definitions (q_ref, b; p and n by FK).
 
         --check verifies the files instead, --render draws a contact sheet, --add adds a custom grasp.
         """
-        setup(quiet, json, debug)
-        opts = resolve(TemplatesOptions, config, set_ or [])
+        opts = shared.resolve(TemplatesOptions)
         given = {"hand": hand, "out": out, "render": render}
         opts = dataclasses.replace(
             opts,
             **{k: v for k, v in given.items() if v is not None},
             check=check or opts.check,
-            force=force or opts.force,
+            force=shared.force or opts.force,
             add=tuple(add) if add else opts.add,
         )
         summary = run_templates(opts)

@@ -9,7 +9,7 @@ from typing import Annotated
 import typer
 
 from grit_cli import console, paths
-from grit_cli.cli.common import ConfigFile, Debug, Force, Json, Quiet, Set, setup
+from grit_cli.cli.common import Shared, shared_options
 from grit_cli.config import check_options, field_help
 from grit_cli.errors import GritError
 from grit_cli.rl.config import TrainTeacherOptions
@@ -58,6 +58,7 @@ def _type_tables(s: dict) -> list[str]:
 
 def register(app: typer.Typer) -> None:
     @app.command("train-teacher")
+    @shared_options()
     def train_teacher(
         taxonomy: Annotated[
             list[str] | None, typer.Option("--taxonomy", help=_H["taxonomy"] + " Repeat or comma-separate.")
@@ -103,12 +104,7 @@ def register(app: typer.Typer) -> None:
             Path | None, typer.Option("--templates", help=_H["templates"], metavar="DIR")
         ] = None,
         warmup_only: Annotated[bool, typer.Option("--warmup-only", help=_H["warmup_only"])] = False,
-        force: Force = False,
-        config: ConfigFile = None,
-        set_: Set = None,
-        quiet: Quiet = False,
-        json: Json = False,
-        debug: Debug = False,
+        shared: Shared = Shared(),
     ) -> None:
         """Train one universal taxonomy-conditioned grasping policy with PPO (rsl-rl-lib).
 
@@ -126,7 +122,6 @@ def register(app: typer.Typer) -> None:
         from grit_cli.rl import distributed
         from grit_cli.rl.teacher import run_train_teacher
 
-        setup(quiet, json, debug)
         if reward is not None and reward not in REWARDS:
             raise GritError(f"unknown --reward '{reward}': use one of {', '.join(REWARDS)}")
         if obs is not None and obs not in OBSERVATIONS:
@@ -154,7 +149,8 @@ def register(app: typer.Typer) -> None:
         opts = TrainTeacherOptions(
             taxonomy=tax, objects=objects, split=split, hand=hand, templates=templates, num_envs=num_envs,
             seed=seed, iterations=iterations, device=device, backend=backend, name=name or "", out_dir=out,
-            resume=resume, force=force, config_file=config, overrides=(*(set_ or []), *overrides),
+            resume=resume, force=shared.force, config_file=shared.config,
+            overrides=(*shared.overrides, *overrides),
             warmup_only=warmup_only,
         )  # fmt: skip
         check_options(opts)

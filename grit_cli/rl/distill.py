@@ -27,11 +27,11 @@ from grit_cli.errors import GritError
 from grit_cli.rl import distributed, lifecycle
 from grit_cli.rl.checkpoint import load_checkpoint
 from grit_cli.rl.config import changed_keys
-from grit_cli.rl.inputs import Inputs, load_inputs
 from grit_cli.rl.run_dir import open_run, resolve_run_path
 from grit_cli.rl.runner import TimedEnv
 from grit_cli.rl.student_config import FIXED_SECTIONS, DistillConfig, DistillOptions
 from grit_cli.rl.student_run import StudentRunDir, StudentRunner, open_student_run
+from grit_cli.task.inputs import Inputs, load_inputs
 from grit_cli.task.student import StudentObservation
 
 DEFAULTS = {"bc_iterations": 300, "rl_iterations": 700, "seed": 0, "num_envs": 0}

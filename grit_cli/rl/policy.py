@@ -92,8 +92,8 @@ def load_policy(
 def make_env(info: PolicyInfo, objects: str | Path | None = None, num_envs: int = 16, backend: str = "cpu",
              device: str = "cpu", seed: int = 0, split: str | None = None):  # fmt: skip
     """A GraspEnv with the policy's hand, templates and task config (objects: the training set by default)."""
-    from grit_cli.rl.inputs import load_inputs
     from grit_cli.task.env import GraspEnv
+    from grit_cli.task.inputs import load_inputs
 
     o = info.options
     split = split or (o["split"] if objects is None else "all")

@@ -40,10 +40,10 @@ def main(argv: list[str] | None = None) -> None:
     from grit_cli.hands import DEFAULT_HAND
     from grit_cli.rl.distill import to_rsl_rl
     from grit_cli.rl.export import INPUTS, StudentExport, export_onnx
-    from grit_cli.rl.inputs import load_inputs
     from grit_cli.rl.student_config import DistillConfig
     from grit_cli.rl.student_model import StudentModel
     from grit_cli.task.env import GraspEnv
+    from grit_cli.task.inputs import load_inputs
     from grit_cli.task.student import StudentObservation
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])

@@ -27,10 +27,10 @@ from grit_cli.hands import DEFAULT_HAND
 from grit_cli.rl import distributed, lifecycle
 from grit_cli.rl.checkpoint import load_checkpoint
 from grit_cli.rl.config import TeacherConfig, TrainTeacherOptions, changed_keys, from_dict, to_rsl_rl
-from grit_cli.rl.inputs import Inputs, load_inputs
 from grit_cli.rl.metrics import window_means
 from grit_cli.rl.run_dir import RunDir, open_run, resolve_run_path
 from grit_cli.rl.runner import TeacherRunner, TimedEnv
+from grit_cli.task.inputs import Inputs, load_inputs
 
 FIXED_OPTIONS = ("taxonomy", "objects", "split", "hand", "templates")  # a resume may not change these
 DEFAULT_OPTIONS = {"taxonomy": ("all",), "objects": "ycb", "split": "train", "hand": DEFAULT_HAND,

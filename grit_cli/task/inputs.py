@@ -3,7 +3,7 @@
     inputs = load_inputs("shadow_hand", "ycb", split="train")
     env = GraspEnv(inputs.hand, inputs.templates, inputs.objects, task)
 
-Every command that builds an environment (training, distillation, a policy's env) loads
+Every command that builds an environment (training, distillation, a policy's env, the benches) loads
 them here, so a missing or invalid one fails the same way: one sentence naming the file and the fix.
 """
 
