@@ -21,7 +21,7 @@ from typing import Any
 import torch
 
 from grit_cli import console, paths
-from grit_cli.artifacts import STUDENT, TEACHER, hash_artifact, read_manifest, up_to_date
+from grit_cli.artifacts import TEACHER, hash_artifact, read_manifest
 from grit_cli.config import build, resolve, to_dict
 from grit_cli.errors import GritError
 from grit_cli.rl import distributed, lifecycle
@@ -155,20 +155,7 @@ def _target(opts: DistillOptions, options: dict, cfg: DistillConfig, inputs: dic
     )
     paths.check_folder(opts.out_dir, "--out")
     run = StudentRunDir(resolve_run_path(name, opts.out_dir))
-    if not run.path.exists():
-        return "new", run
-    if opts.force:  # never delete what is not a student run (a teacher of the same name, say)
-        try:
-            run.read_config()
-        except GritError:
-            if any(run.path.iterdir()):
-                raise GritError(f"{run.path} holds something that is not a student run, so --force "
-                                "will not delete it: pick another --name") from None  # fmt: skip
-        return "new", run
-    if up_to_date(run.path, STUDENT, manifest_config(options, cfg), inputs, _UPGRADE):
-        return "skip", run
-    raise GritError(f"{run.path} already holds a run: continue it with --resume {run.path}, "
-                    "start it over with --force, or pick another --name")  # fmt: skip
+    return lifecycle.claim(run, manifest_config(options, cfg), inputs, _UPGRADE, opts.force), run
 
 
 def _init_from_teacher(alg, teacher_actor, critic_state: dict | None, cfg: DistillConfig) -> None:

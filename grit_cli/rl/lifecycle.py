@@ -17,6 +17,7 @@ from collections.abc import Callable
 from typing import Any
 
 from grit_cli import console
+from grit_cli.artifacts import up_to_date
 from grit_cli.config import to_dict
 from grit_cli.errors import GritError
 from grit_cli.rl.metrics import MetricsTable
@@ -99,3 +100,21 @@ def last_finite(rows: list[dict], key: str) -> float | None:
         if v is not None and math.isfinite(v):
             return float(v)
     return None
+
+
+def claim(run, expected: dict[str, Any], inputs: dict[str, str], upgrade, force: bool) -> str:
+    """The rules of a named run folder, shared by teacher and student runs: "new" (absent, empty, or a run
+    of this kind that --force replaces: the caller clears it) or "skip" (up to date with `expected` and
+    `inputs`); GritError for a folder that holds anything else, and for a different run without --force."""
+    if not run.path.exists() or not any(run.path.iterdir()):
+        return "new"
+    stage = run.kind.stage
+    if not run.holds_run():
+        raise GritError(f"{run.path} holds something that is not a {run.kind.name}, so grit {stage} will "
+                        "neither use nor delete it: pick another --name or --out")  # fmt: skip
+    if force:
+        return "new"
+    if up_to_date(run.path, run.kind, expected, inputs, upgrade):
+        return "skip"
+    raise GritError(f"{run.path} already holds a run: continue it with --resume {run.path}, "
+                    "start it over with --force, or pick another --name")  # fmt: skip

@@ -6,6 +6,7 @@ The layout is described beside TEACHER in grit_cli/artifacts.py. A run is a fini
 
 from __future__ import annotations
 
+import json
 import re
 import shutil
 from pathlib import Path
@@ -98,6 +99,19 @@ class RunDir:
 
     def check_config(self, data: dict[str, Any]) -> None:
         """What a run kind checks of its config.json beyond the schema and the keys."""
+
+    config_kind: str | None = None  # config.json's "kind" (a teacher's has none)
+
+    def holds_run(self) -> bool:
+        """Whether the folder holds a run of this kind, finished or not: a config.json or manifest.json
+        that is not another kind's (an unreadable one counts, so --force can replace a broken run)."""
+        if not (self.config_path.exists() or self.manifest_path.exists()):
+            return False
+        try:
+            data = json.loads(self.config_path.read_text()) if self.config_path.exists() else {}
+            return data.get("kind") == self.config_kind
+        except (OSError, ValueError, AttributeError):
+            return True
 
     def write_config(self, data: dict[str, Any]) -> None:
         write_json_atomic(self.config_path, {"schema": self.config_schema, **data})

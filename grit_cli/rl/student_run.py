@@ -35,6 +35,8 @@ class StudentRunDir(RunDir):
     config_schema = STUDENT_CONFIG_SCHEMA
     config_keys = ("options", "config", "teacher", "rsl_rl", "env")
 
+    config_kind = STUDENT.stage
+
     def check_config(self, data: dict[str, Any]) -> None:
         if data.get("kind") != STUDENT.stage:
             raise GritError(

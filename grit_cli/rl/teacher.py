@@ -20,7 +20,7 @@ from typing import Any
 import torch
 
 from grit_cli import console, paths
-from grit_cli.artifacts import TEACHER, sha256_json, up_to_date
+from grit_cli.artifacts import sha256_json
 from grit_cli.config import resolve, to_dict
 from grit_cli.errors import GritError
 from grit_cli.hands import DEFAULT_HAND
@@ -99,18 +99,10 @@ def _prepare_run(opts: TrainTeacherOptions, options: dict, cfg: TeacherConfig, i
     name = paths.check_name(opts.name, "run") if opts.name else default_name(options, cfg)
     paths.check_folder(opts.out_dir, "--out")
     run = RunDir(resolve_run_path(name, opts.out_dir))
-    if run.path.exists() and not (run.config_path.exists() or run.manifest_path.exists()):
-        if any(run.path.iterdir()):
-            raise GritError(f"{run.path} exists and is not a teacher run: pick another --name or --out")
-        run.path.rmdir()
-    if run.path.exists():
-        expected = manifest_config(options, cfg, opts.iterations)
-        if not opts.force and up_to_date(run.path, TEACHER, expected, inputs.hashes(), _UPGRADE):
-            return "skip", str(run.path)
-        if not opts.force:
-            raise GritError(f"{run.path} already holds a run: continue it with --resume {run.path}, "
-                            "start it over with --force, or pick another --name")  # fmt: skip
-        run.remove()
+    expected = manifest_config(options, cfg, opts.iterations)
+    if lifecycle.claim(run, expected, inputs.hashes(), _UPGRADE, opts.force) == "skip":
+        return "skip", str(run.path)
+    run.remove()
     run.path.mkdir(parents=True)
     return "train", str(run.path)
 
