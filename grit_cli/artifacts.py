@@ -205,7 +205,7 @@ def hash_artifact(path: str | os.PathLike) -> str:
     if p.is_dir():
         m = p / MANIFEST_NAME
         if m.exists():
-            data = json.loads(m.read_text())
+            data = read_json(m, f"rebuild {p} with the grit stage that wrote it", what="a manifest")
             return sha256_json(data.get("outputs", {}))
         h = hashlib.sha256()
         for f in sorted(q for q in p.rglob("*") if q.is_file()):

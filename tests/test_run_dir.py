@@ -60,3 +60,24 @@ def test_a_folder_of_other_files_is_not_taken_and_a_broken_run_can_be_replaced(t
     assert RunDir(broken).holds_run() and _claim(RunDir(broken), force=True) == "new"
     with pytest.raises(GritError, match="already holds a run"):
         _claim(RunDir(broken))
+
+
+def _manifest(folder: Path, artifact: str) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "manifest.json").write_text(json.dumps({"artifact": artifact, "schema": 1}))
+
+
+def test_the_manifest_names_the_kind_where_the_config_cannot(tmp_path: Path):
+    teacher = tmp_path / "teacher"  # a teacher run whose config.json was cut off
+    _manifest(teacher, "train-teacher")
+    (teacher / "config.json").write_text('{"sch')
+    assert RunDir(teacher).holds_run() and not StudentRunDir(teacher).holds_run()
+    with pytest.raises(GritError, match="not a student run"):
+        _claim(StudentRunDir(teacher), force=True)
+    objects = tmp_path / "ycb"  # an object set is no run of either kind
+    _manifest(objects, "assets")
+    (objects / "objects.h5").write_bytes(b"")
+    for run in (RunDir(objects), StudentRunDir(objects)):
+        assert not run.holds_run()
+        with pytest.raises(GritError, match="holds something that is not"):
+            _claim(run, force=True)

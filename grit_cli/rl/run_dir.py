@@ -103,15 +103,17 @@ class RunDir:
     config_kind: str | None = None  # config.json's "kind" (a teacher's has none)
 
     def holds_run(self) -> bool:
-        """Whether the folder holds a run of this kind, finished or not: a config.json or manifest.json
-        that is not another kind's (an unreadable one counts, so --force can replace a broken run)."""
-        if not (self.config_path.exists() or self.manifest_path.exists()):
-            return False
-        try:
-            data = json.loads(self.config_path.read_text()) if self.config_path.exists() else {}
-            return data.get("kind") == self.config_kind
-        except (OSError, ValueError, AttributeError):
-            return True
+        """Whether the folder holds a run of this kind, finished or not. The manifest says so where it can
+        be read, else config.json; a folder where neither can be read but one exists counts as a broken
+        run of this kind (so --force can replace it)."""
+        manifest, config = _json_object(self.manifest_path), _json_object(self.config_path)
+        if manifest is not None:
+            return manifest.get("artifact") == self.kind.stage and (
+                config is None or config.get("kind") == self.config_kind
+            )
+        if config is not None:
+            return config.get("kind") == self.config_kind
+        return self.config_path.exists() or self.manifest_path.exists()
 
     def write_config(self, data: dict[str, Any]) -> None:
         write_json_atomic(self.config_path, {"schema": self.config_schema, **data})
@@ -124,6 +126,14 @@ class RunDir:
 
     def remove(self) -> None:
         shutil.rmtree(self.path, ignore_errors=True)
+
+
+def _json_object(path: Path) -> dict | None:
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
 
 
 def open_run(path_or_name: str | Path, need_checkpoint: bool = True, kind: type[R] = RunDir) -> R:

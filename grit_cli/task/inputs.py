@@ -48,6 +48,8 @@ def load_inputs(
     objset = load_object_set(objects)
     objs = list(objset.split(split))
     if not objs:
+        if split == "all":
+            raise GritError(f"object set {objset.folder} has no objects: rebuild it with grit assets")
         raise GritError(f"object set {objset.folder} has no {split} objects: pick another --split")
     h = load_hand(hand)
     folder = Path(templates) if templates else folder_for(h)
