@@ -47,6 +47,7 @@ class RunDir:
     kind = TEACHER
     config_schema = TEACHER_CONFIG_SCHEMA
     config_keys = ("options", "config", "rsl_rl", "env")
+    config_kind: str | None = None  # config.json's "kind" (a teacher's has none)
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
@@ -99,8 +100,6 @@ class RunDir:
 
     def check_config(self, data: dict[str, Any]) -> None:
         """What a run kind checks of its config.json beyond the schema and the keys."""
-
-    config_kind: str | None = None  # config.json's "kind" (a teacher's has none)
 
     def holds_run(self) -> bool:
         """Whether the folder holds a run of this kind, finished or not. The manifest says so where it can

@@ -34,17 +34,16 @@ class StudentRunDir(RunDir):
     kind = STUDENT
     config_schema = STUDENT_CONFIG_SCHEMA
     config_keys = ("options", "config", "teacher", "rsl_rl", "env")
-
     config_kind = STUDENT.stage
 
     def check_config(self, data: dict[str, Any]) -> None:
-        if data.get("kind") != STUDENT.stage:
+        if data.get("kind") != self.config_kind:
             raise GritError(
                 f"{self.config_path} is not the config of a grit distill run (a teacher run?): check the path"
             )
 
     def write_config(self, data: dict[str, Any]) -> None:
-        super().write_config({"kind": STUDENT.stage, **data})
+        super().write_config({"kind": self.config_kind, **data})
 
 
 def open_student_run(path_or_name: str | Path, need_checkpoint: bool = True) -> StudentRunDir:
