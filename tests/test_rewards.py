@@ -1,5 +1,6 @@
 """Reward terms against hand-computed values on constructed states (no physics)."""
 
+import dataclasses
 import math
 
 import pytest
@@ -302,3 +303,24 @@ def test_r_o_reads_contact_normals_in_the_rotated_wrist_frame():
     r = R.r_o(s, make_cmd(), CFG)
     assert r[0] == pytest.approx(0.5 * 1 + 1.0)  # aligned in the hand frame
     assert r[1] == pytest.approx(0.5 * 0 + 1.0, abs=1e-6)  # world up is sideways in the hand
+
+
+def test_opposing_force_keeps_squeezing_and_drops_pressing():
+    c = torch.tensor([[1.0, 1, 0], [1.0, 1, 0]])
+    # world 0: two pads squeeze the object along x (6 N against 4 N); world 1: both press it down (-z)
+    n = torch.tensor([[[1.0, 0, 0], [-1, 0, 0], [0, 0, 0]], [[0.0, 0, -1], [0, 0, -1], [0, 0, 0]]])
+    f = torch.tensor([[6.0, 4.0, 0], [6.0, 4.0, 0]])
+    s = make_state(c=c, n=n, f=f)
+    opp = R.opposing_force(s)
+    assert opp[0].tolist() == pytest.approx([6.0, 4.0, 0.0])
+    assert opp[1].tolist() == pytest.approx([0.0, 0.0, 0.0])
+    # one pad alone has nothing to push against; a pad at 90 degrees to the rest opposes nothing
+    alone = make_state(c=torch.tensor([[1.0, 0, 0]] * W), n=n * torch.tensor([1.0, 0, 0])[:, None], f=f)
+    assert R.opposing_force(alone)[:, 0].tolist() == pytest.approx([0.0, 0.0])
+    side = torch.tensor([[[1.0, 0, 0], [0, 0, -1], [0, 0, 0]]] * W)
+    assert R.opposing_force(make_state(c=c, n=side, f=f))[0].tolist() == pytest.approx([0.0, 0.0, 0.0])
+    # r_o: the force term follows the key, contact and alignment do not
+    mag = R.r_o(s, make_cmd(), CFG)
+    squeeze = R.r_o(s, make_cmd(), dataclasses.replace(CFG, r_o_force="opposing"))
+    assert squeeze[0] == pytest.approx(mag[0])  # both pads' whole force opposes (>= force_ref)
+    assert mag[1] - squeeze[1] == pytest.approx(0.5 * 1.0 + 0.5 * 0.8)  # lambda_i * min(f / 5, 1) lost

@@ -186,6 +186,7 @@ LEGACY_TASK_VALUES = {
     ("reward", "r_o_norm"): "sum",
     ("episode", "early_stop"): False,
     ("obs", "phase"): False,
+    ("reward", "r_o_force"): "magnitude",
 }
 
 

@@ -226,6 +226,10 @@ class RewardConfig:
     """sum: the paper's r_o, which grows with the number of engaged links (2 to 15); mean: divided by
     L+ = sum b like r_h's link term, so every template's r_o is on one scale. Default mean, as part of
     the measured default bundle (BENCHMARKS.md; its effect alone is not separated)."""
+    r_o_force: Literal["magnitude", "opposing"] = "magnitude"
+    """r_o's force f_l: magnitude, the paper's (the link's whole contact force); opposing, only the
+    part the rest of the hand's contacts oppose (rewards.opposing_force), so that pressing the object
+    into the table earns nothing and squeezing it does. r_pen counts the whole force either way."""
     force_ref: float = positive(5.0)
     """f in rewards is min(force / force_ref, 1) (N)."""
     gamma_ov: float = 1.0

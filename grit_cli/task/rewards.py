@@ -77,11 +77,24 @@ def force_term(f: torch.Tensor, cfg: RewardConfig) -> torch.Tensor:
     return (f / cfg.force_ref).clamp(max=1.0)
 
 
+def opposing_force(s: GraspState) -> torch.Tensor:
+    """(W, L) the part of each link's force on the object that the rest of the hand opposes.
+
+    max(0, -F_l . R_l / |R_l|) with R_l the sum of the other links' forces: pads that squeeze the
+    object between them keep their whole force, pads that all press it the same way (into the
+    table) keep none, and a link touching alone has nothing to push against."""
+    F = s.f[..., None] * s.n
+    rest = F.sum(1, keepdim=True) - F
+    rest = rest / rest.norm(dim=-1, keepdim=True).clamp_min(1e-6)
+    return (-(F * rest).sum(-1)).clamp_min(0.0)
+
+
 def r_o(s: GraspState, cmd: GraspCommand, cfg: RewardConfig) -> torch.Tensor:
     """Reward engaged links touching the object along their template normals, with force."""
     n_hand = s.to_wrist(s.n)
     align = (n_hand * cmd.n_ref).sum(-1) * s.c
-    per_link = cfg.lambda_d * align + cfg.lambda_c * s.c + cfg.lambda_i * force_term(s.f, cfg)
+    f = s.f if cfg.r_o_force == "magnitude" else opposing_force(s)
+    per_link = cfg.lambda_d * align + cfg.lambda_c * s.c + cfg.lambda_i * force_term(f, cfg)
     total = (cmd.b * per_link).sum(-1)
     return total if cfg.r_o_norm == "sum" else total / cmd.b.sum(-1).clamp_min(1.0)
 
