@@ -145,6 +145,14 @@ def test_scripted_tripod_from_above_touches_with_its_engaged_links(hand, objects
         "every engaged pad should touch the cube"
     )
     assert r_o > 1.0
+    # the episode records the engaged pads' opposing force as the grasp phase ends, and keeps it
+    from grit_cli.task.rewards import opposing_force
+
+    assert t + 1 == env.grasp_steps
+    opp, f = (opposing_force(env.state)[0] * b).sum(), (env.state.f[0] * b).sum()
+    assert 0 < opp <= f and env.episode.squeeze[0] == pytest.approx(float(opp), rel=1e-5)
+    env.step(scripted_tripod_action(env, 50))
+    assert env.episode.squeeze[0] == pytest.approx(float(opp), rel=1e-5)
 
 
 def test_success_needs_the_object_5cm_up_for_3s(hand, objects):

@@ -26,9 +26,15 @@ def test_every_measurement_has_a_value_and_the_readers_take_theirs_from_the_tabl
     tracker = EpisodeTracker(3, 2, EpisodeConfig(), 0.3, "cpu")
     values = tracker.measure(torch.tensor([1, 2, 3]), torch.zeros(3, dtype=torch.bool))
     assert list(values) == [m.name for m in MEASUREMENTS] == list(tracker.last_episode)
-    assert set(TRIAL_KEYS) <= set(COLUMNS) and TYPE_KEYS == ("success", "lift_height", "alpha_mimic", "r_o")
+    assert set(TRIAL_KEYS) <= set(COLUMNS) and TYPE_KEYS == (
+        "success",
+        "lift_height",
+        "alpha_mimic",
+        "r_o",
+        "squeeze",
+    )
     assert EPISODE_SUMS == ("count", "success", "precision", "precision_count", "mje", "mje_count",
-                            "lift_height", "failed", "success_2_3", "count_2_3")  # fmt: skip
+                            "lift_height", "failed", "squeeze", "success_2_3", "count_2_3")  # fmt: skip
     empty = Rates.empty().to_json()
     assert set(empty) == {"n", "success", "precision", "n_precision", "mje", "n_mje", "lift_height", "failed",
                           "success_ci95"}  # fmt: skip

@@ -47,3 +47,27 @@ def test_the_example_holds_the_policy_only_and_says_so_on_resume(menagerie_root:
     assert r.returncode == 2 and "policy only" in r.stderr and "Traceback" not in r.stderr, r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
     assert sorted(p.name for p in run.iterdir()) == sorted(p.name for p in EXAMPLE.iterdir())
+
+
+def test_the_example_teachers_lift_squeezes_the_brick_between_its_pads(brick: Path, menagerie_root: Path):
+    """Holding the object up takes opposing pad forces: nearly all the engaged force of a held lift opposes
+    (rewards.opposing_force), which r_o's `opposing` force term rewards and pressing does not earn."""
+    import torch
+
+    from grit_cli.rl.policy import load_policy, make_env
+    from grit_cli.task.rewards import opposing_force
+
+    policy, info = load_policy(EXAMPLE, "cpu")
+    env = make_env(info, objects=brick, num_envs=8, seed=0)
+    obs = env.get_observations()
+    opp, total, steps = 0.0, 0.0, 0
+    for _ in range(env.max_episode_length - 1):
+        with torch.no_grad():
+            obs, _, done, _ = env.step(policy(obs))
+        s = env.state
+        up = ((s.obj_table - env.obj_rest > env.cfg.episode.success_height) & (done == 0)).float()
+        opp += float(((opposing_force(s) * env.cmd.b).sum(-1) * up).sum())
+        total += float(((s.f * env.cmd.b).sum(-1) * up).sum())
+        steps += int(up.sum())
+    assert steps > 50, "the example should hold the brick up in some of its 8 episodes"
+    assert opp > 0.9 * total, (opp, total)

@@ -4,8 +4,9 @@
     python -m grit_cli.rl.curve runs/a runs/b --table        # BENCHMARKS.md rows (last 50 iterations)
 
 The figure: success rate and episode return against environment steps, then success, lift height,
-alpha_mimic and r_o per finger group (2-3 and 4-5 digits engaged; dashed). Dotted vertical lines mark
-where a run was resumed (config.json "invocations").
+alpha_mimic, r_o and squeeze (the engaged links' opposing force when the lift starts) per finger group
+(2-3 and 4-5 digits engaged; dashed). Dotted vertical lines mark where a run was resumed (config.json
+"invocations").
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ PANELS = (
     ("lift height (cm, episode max)", "train/lift_height", "lift_height", 100.0),
     ("alpha_mimic (episode mean)", "reward/alpha_mimic", "alpha_mimic", 1.0),
     ("r_o (episode mean)", "reward/r_o", "r_o", 1.0),
+    ("squeeze at the lift's start (N, engaged links)", "train/squeeze", "squeeze", 1.0),
 )
 
 
@@ -105,10 +107,10 @@ def benchmark_row(run: Path, window: int = 50) -> dict[str, float]:
         return float(v.mean()) if len(v) else math.nan
 
     groups = window_means(MetricsTable.read(run).rows, "group", window)
-    nan = dict.fromkeys(("success_rate", "lift_height", "alpha_mimic"), math.nan)
+    nan = dict.fromkeys(("success_rate", "lift_height", "alpha_mimic", "squeeze"), math.nan)
 
     row = {"iterations": int(m["iteration"][-1]) + 1, "env_steps": float(m["env_steps"][-1])}
-    for k in ("success_rate", "lift_height", "precision", "mje", "episode_return"):
+    for k in ("success_rate", "lift_height", "precision", "mje", "episode_return", "squeeze"):
         row[k] = mean(f"train/{k}")
     row["alpha_mimic"] = mean("reward/alpha_mimic")
     for g in GROUPS:
@@ -116,13 +118,14 @@ def benchmark_row(run: Path, window: int = 50) -> dict[str, float]:
         row[f"success_{g}"] = means["success_rate"]
         row[f"lift_{g}"] = means["lift_height"]
         row[f"alpha_mimic_{g}"] = means["alpha_mimic"]
+        row[f"squeeze_{g}"] = means.get("squeeze", math.nan)
     return row
 
 
 def benchmark_table(runs: list[Path], window: int = 50) -> str:
     """Markdown rows of benchmark_row for each run."""
     head = ("| run | M steps | success | 2-3 | 4-5 | lift cm (2-3 / 4-5) | alpha_mimic (2-3 / 4-5) "
-            "| precision | MJE |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|")  # fmt: skip
+            "| squeeze N (2-3 / 4-5) | precision | MJE |\n" + "|---" + "|---:" * 9 + "|")  # fmt: skip
     lines = [head]
     pct = lambda x: "-" if not math.isfinite(x) else f"{100 * x:.1f} %"  # noqa: E731
     num = lambda x, d=2: "-" if not math.isfinite(x) else f"{x:.{d}f}"  # noqa: E731
@@ -131,9 +134,10 @@ def benchmark_table(runs: list[Path], window: int = 50) -> str:
         cm = lambda k, r=r: num(100 * r[k], 1)  # noqa: E731
         lift = f"{cm('lift_height')} ({cm('lift_2-3')} / {cm('lift_4-5')})"
         mimic = f"{num(r['alpha_mimic'])} ({num(r['alpha_mimic_2-3'])} / {num(r['alpha_mimic_4-5'])})"
+        sq = f"{num(r['squeeze'], 1)} ({num(r['squeeze_2-3'], 1)} / {num(r['squeeze_4-5'], 1)})"
         lines.append(
             f"| {Path(run).name} | {r['env_steps'] / 1e6:.1f} | {pct(r['success_rate'])} "
-            f"| {pct(r['success_2-3'])} | {pct(r['success_4-5'])} | {lift} | {mimic} "
+            f"| {pct(r['success_2-3'])} | {pct(r['success_4-5'])} | {lift} | {mimic} | {sq} "
             f"| {num(r['precision'])} | {num(r['mje'])} |"
         )
     return "\n".join(lines)

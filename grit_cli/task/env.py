@@ -354,6 +354,9 @@ class GraspEnv:
         reward = torch.where(failed, torch.zeros_like(terms["total"]), terms["total"])
         height = s.obj_table - self.obj_rest
         self.episode.update(height, failed, s.c, self.cmd.b, s.q, self.cmd.q_ref, terms)
+        self.episode.grip(
+            self.episode_length_buf == self.grasp_steps, (R.opposing_force(s) * self.cmd.b).sum(-1)
+        )
         terminated = self._terminated(s, height, failed)
         time_out = E.timed_out(self.episode_length_buf, self.max_episode_length)
         done = terminated | time_out

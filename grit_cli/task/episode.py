@@ -65,6 +65,9 @@ MEASUREMENTS: tuple[Measurement, ...] = (
                 doc="the episode's mean of the reward's joint imitation term"),
     Measurement("r_o", np.float32, per_type=True, trial=False, summary="",
                 doc="the episode's mean of the reward's object (lift) term"),
+    Measurement("squeeze", np.float32, train="squeeze", per_type=True, trial=False, summary="",
+                doc="the engaged links' opposing force on the object at the grasp phase's last step (N, "
+                    "rewards.opposing_force): 0 when they press it one way or do not touch it"),
 )  # fmt: skip
 TRAINED = tuple(m for m in MEASUREMENTS if m.train)
 TRIAL_KEYS = tuple(m.name for m in MEASUREMENTS if m.trial)
@@ -160,6 +163,7 @@ class EpisodeTracker:
         self.mje, self.hold_steps = z(), z()
         self.lift = z()
         self.alpha_mimic, self.r_o = z(), z()
+        self.squeeze = z()
         self.last_episode = {m.name: z() for m in MEASUREMENTS}
         self.type_sums = torch.zeros(1 + len(TYPE_KEYS), num_types, device=device)
         self.n_failed = torch.zeros((), dtype=torch.long, device=device)
@@ -179,6 +183,10 @@ class EpisodeTracker:
         self.alpha_mimic += terms["alpha_mimic"]
         self.r_o += terms["r_o"]
 
+    def grip(self, at: torch.Tensor, squeeze: torch.Tensor) -> None:
+        """Record the engaged links' opposing force (W,) in the worlds `at` the grasp phase's last step."""
+        self.squeeze.copy_(torch.where(at, squeeze, self.squeeze))
+
     def measure(self, length: torch.Tensor, failed: torch.Tensor) -> dict[str, torch.Tensor]:
         """(W,) MEASUREMENTS of every world's episode so far; `length` its steps, `failed` this step's."""
         steps = length.float().clamp_min(1.0)
@@ -191,6 +199,7 @@ class EpisodeTracker:
             "failed": failed.float(),
             "alpha_mimic": self.alpha_mimic / steps,
             "r_o": self.r_o / steps,
+            "squeeze": self.squeeze,
         }
 
     def end(self, done, failed, length, tax) -> None:
@@ -225,6 +234,6 @@ class EpisodeTracker:
     def reset(self, mask: torch.Tensor) -> None:
         """Start the sums of new episodes in the masked worlds."""
         for v in (self.hold, self.intended, self.contacts, self.mje, self.hold_steps, self.lift,
-                  self.alpha_mimic, self.r_o):  # fmt: skip
+                  self.alpha_mimic, self.r_o, self.squeeze):  # fmt: skip
             v.masked_fill_(mask, 0.0)
         self.success.masked_fill_(mask, False)
