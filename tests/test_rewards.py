@@ -324,3 +324,23 @@ def test_opposing_force_keeps_squeezing_and_drops_pressing():
     squeeze = R.r_o(s, make_cmd(), dataclasses.replace(CFG, r_o_force="opposing"))
     assert squeeze[0] == pytest.approx(mag[0])  # both pads' whole force opposes (>= force_ref)
     assert mag[1] - squeeze[1] == pytest.approx(0.5 * 1.0 + 0.5 * 0.8)  # lambda_i * min(f / 5, 1) lost
+
+
+def test_opposing_contact_pays_gripping_pads_and_nothing_for_pressing():
+    c = torch.tensor([[1.0, 1, 0], [1.0, 1, 0]])
+    n = torch.tensor([[[1.0, 0, 0], [-1, 0, 0], [0, 0, 0]], [[0.0, 0, -1], [0, 0, -1], [0, 0, 0]]])
+    f = torch.tensor([[6.0, 4.0, 0], [6.0, 4.0, 0]])
+    s = make_state(c=c, n=n, f=f)
+    grip = dataclasses.replace(CFG, r_o_force="opposing", r_o_contact="opposing")
+    touch = R.r_o(s, make_cmd(), dataclasses.replace(CFG, r_o_force="opposing"))
+    r = R.r_o(s, make_cmd(), grip)
+    assert r[0] == pytest.approx(touch[0])  # squeezing pads keep all of r_o
+    assert r[1] == 0.0 and touch[1] > 0  # pads pressing the object one way earn none of it
+    # a pad half opposed: half its contact and alignment (n_ref is +z here, the force is at 45 degrees)
+    n45 = torch.tensor([[[0.0, 0.6, 0.8], [0, -1, 0], [0, 0, 0]]] * W)
+    half = R.r_o(make_state(c=c, n=n45, f=torch.tensor([[5.0, 3.0, 0]] * W)), make_cmd(), grip)
+    # pad 0 (3, 4 N in y, z): 3 N of its 5 N opposed by pad 1: c = 0.6, align 0.8 * 0.6, f term 3 / 5;
+    # pad 1 (-3 N in y): opposed along pad 0's direction, 3 * 0.6 = 1.8 of its 3 N: c = 0.6, f term 1.8 / 5
+    pad0 = 0.5 * 0.8 * 0.6 + 1.0 * 0.6 + 0.5 * 0.6
+    pad1 = 0.5 * 0.0 + 1.0 * 0.6 + 0.5 * 1.8 / 5
+    assert half[0] == pytest.approx(pad0 + pad1, rel=1e-5)

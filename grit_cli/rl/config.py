@@ -187,6 +187,7 @@ LEGACY_TASK_VALUES = {
     ("episode", "early_stop"): False,
     ("obs", "phase"): False,
     ("reward", "r_o_force"): "magnitude",
+    ("reward", "r_o_contact"): "touch",
 }
 
 

@@ -230,6 +230,10 @@ class RewardConfig:
     """r_o's force f_l: magnitude, the paper's (the link's whole contact force); opposing, only the
     part the rest of the hand's contacts oppose (rewards.opposing_force), so that pressing the object
     into the table earns nothing and squeezing it does. r_pen counts the whole force either way."""
+    r_o_contact: Literal["touch", "opposing"] = "touch"
+    """r_o's contact c_l (and the alignment it weights): touch, the paper's (1 when the link touches the
+    object); opposing, the fraction of the link's force that the rest of the hand opposes, so that a hand
+    lying on the object earns no r_o and pads that grip it do. r_pen counts every touch either way."""
     force_ref: float = positive(5.0)
     """f in rewards is min(force / force_ref, 1) (N)."""
     gamma_ov: float = 1.0

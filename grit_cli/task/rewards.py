@@ -91,10 +91,11 @@ def opposing_force(s: GraspState) -> torch.Tensor:
 
 def r_o(s: GraspState, cmd: GraspCommand, cfg: RewardConfig) -> torch.Tensor:
     """Reward engaged links touching the object along their template normals, with force."""
-    n_hand = s.to_wrist(s.n)
-    align = (n_hand * cmd.n_ref).sum(-1) * s.c
-    f = s.f if cfg.r_o_force == "magnitude" else opposing_force(s)
-    per_link = cfg.lambda_d * align + cfg.lambda_c * s.c + cfg.lambda_i * force_term(f, cfg)
+    opp = opposing_force(s) if "opposing" in (cfg.r_o_force, cfg.r_o_contact) else None
+    c = s.c if cfg.r_o_contact == "touch" else opp / s.f.clamp_min(1e-6) * s.c
+    align = (s.to_wrist(s.n) * cmd.n_ref).sum(-1) * c
+    f = s.f if cfg.r_o_force == "magnitude" else opp
+    per_link = cfg.lambda_d * align + cfg.lambda_c * c + cfg.lambda_i * force_term(f, cfg)
     total = (cmd.b * per_link).sum(-1)
     return total if cfg.r_o_norm == "sum" else total / cmd.b.sum(-1).clamp_min(1.0)
 
