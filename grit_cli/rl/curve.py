@@ -52,6 +52,7 @@ def plot_curve(runs: list[Path], out: Path, window: int = 10, title: str = "") -
 
     fig, axes = plt.subplots(2, 3, figsize=(15, 7.5), constrained_layout=True)
     axes = axes.ravel()
+    drawn = set()  # the panels some run has data for (runs older than a metric lack it)
     for run in runs:
         run = Path(run)
         m = read_metrics(run)
@@ -63,6 +64,7 @@ def plot_curve(runs: list[Path], out: Path, window: int = 10, title: str = "") -
                 (line,) = ax.plot(x, smooth(y, window), label=run.name, color=color)
                 color = line.get_color()
                 ax.plot(x, y, color=color, alpha=0.2, linewidth=0.8)
+                drawn.add(ax)
             for g, style in zip(GROUPS, ("--", ":"), strict=True):
                 col = f"group/{g}/{group_key}"
                 if group_key and col in m:
@@ -79,9 +81,12 @@ def plot_curve(runs: list[Path], out: Path, window: int = 10, title: str = "") -
         ax.set(xlabel="environment steps (millions)")
         ax.set_title(f"{t}; mean of {window} iterations", fontsize=9)
         ax.grid(alpha=0.3)
+        if ax not in drawn:
+            ax.text(0.5, 0.5, "not in these runs' metrics", ha="center", va="center", transform=ax.transAxes)
     axes[0].set_ylim(0, 100)
     axes[0].legend(fontsize=7)
-    axes[-1].axis("off")
+    for ax in axes[len(PANELS) :]:
+        ax.axis("off")
     if title:
         fig.suptitle(title, fontsize=10)
     out = Path(out)
