@@ -117,7 +117,7 @@ ASSETS_H5 = "objects.h5"
 # checkpoint, last metrics). metrics.h5: root attrs = grit contract, columns (JSON list), rows,
 # run; one 1-D dataset per column, one row per completed iteration 0..rows-1: iteration and
 # env_steps (int64, env steps summed over ranks) and float64 train/* (success_rate, precision,
-# mje, success_rate_2_3, lift_height, failed_rate, episode_return, episode_length, episodes: over
+# mje, success_rate_2_3, lift_height, failed_rate, squeeze, episode_return, episode_length, episodes: over
 # the episodes that ended in the iteration, nan when none did), reward/<term> (mean per step),
 # loss/* (value, surrogate, entropy, learning_rate), policy/action_std, perf/* (total_steps_per_s
 # = env steps / (collection + learning) wall time, collect_steps_per_s, env_steps_per_s = env

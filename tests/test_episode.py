@@ -78,3 +78,15 @@ def test_the_tracker_forgets_a_world_that_starts_over():
     v = tracker.measure(torch.tensor([1, 1]), torch.zeros(2, dtype=torch.bool))
     assert torch.isnan(v["precision"][0]) and v["precision"][1] == torch.tensor(2.0 / 3.0)
     assert v["alpha_mimic"].tolist() == [0.0, 1.0] and v["lift_height"][1] == torch.tensor(ep.success_height)
+
+
+def test_the_tracker_records_squeeze_when_told_and_forgets_it_on_reset():
+    tracker = EpisodeTracker(2, 1, EpisodeConfig(), 0.3, "cpu")
+    tracker.grip(torch.tensor([True, False]), torch.tensor([7.0, 9.0]))
+    tracker.grip(torch.tensor([False, False]), torch.tensor([1.0, 1.0]))  # not the grasp phase's end
+    assert tracker.measure(torch.tensor([50, 50]), torch.zeros(2, dtype=torch.bool))["squeeze"].tolist() == [
+        7,
+        0,
+    ]
+    tracker.reset(torch.tensor([True, False]))
+    assert tracker.squeeze.tolist() == [0.0, 0.0]

@@ -312,8 +312,11 @@ def test_opposing_force_keeps_squeezing_and_drops_pressing():
     f = torch.tensor([[6.0, 4.0, 0], [6.0, 4.0, 0]])
     s = make_state(c=c, n=n, f=f)
     opp = R.opposing_force(s)
-    assert opp[0].tolist() == pytest.approx([6.0, 4.0, 0.0])
+    assert opp[0].tolist() == pytest.approx([4.0, 4.0, 0.0])  # each keeps what the other balances
     assert opp[1].tolist() == pytest.approx([0.0, 0.0, 0.0])
+    # a hard push against a light touch squeezes only as much as the touch
+    light = make_state(c=c, n=n, f=torch.tensor([[20.0, 0.1, 0]] * W))
+    assert R.opposing_force(light)[0].tolist() == pytest.approx([0.1, 0.1, 0.0], abs=1e-5)
     # one pad alone has nothing to push against; a pad at 90 degrees to the rest opposes nothing
     alone = make_state(c=torch.tensor([[1.0, 0, 0]] * W), n=n * torch.tensor([1.0, 0, 0])[:, None], f=f)
     assert R.opposing_force(alone)[:, 0].tolist() == pytest.approx([0.0, 0.0])
@@ -322,21 +325,21 @@ def test_opposing_force_keeps_squeezing_and_drops_pressing():
     # r_o: the force term follows the key, contact and alignment do not
     mag = R.r_o(s, make_cmd(), CFG)
     squeeze = R.r_o(s, make_cmd(), dataclasses.replace(CFG, r_o_force="opposing"))
-    assert squeeze[0] == pytest.approx(mag[0])  # both pads' whole force opposes (>= force_ref)
+    assert mag[0] - squeeze[0] == pytest.approx(0.5 * (1.0 - 0.8), abs=1e-5)  # pad 0: min(6/5, 1) -> 4/5
     assert mag[1] - squeeze[1] == pytest.approx(0.5 * 1.0 + 0.5 * 0.8)  # lambda_i * min(f / 5, 1) lost
 
 
 def test_opposing_contact_pays_gripping_pads_and_nothing_for_pressing():
     c = torch.tensor([[1.0, 1, 0], [1.0, 1, 0]])
     n = torch.tensor([[[1.0, 0, 0], [-1, 0, 0], [0, 0, 0]], [[0.0, 0, -1], [0, 0, -1], [0, 0, 0]]])
-    f = torch.tensor([[6.0, 4.0, 0], [6.0, 4.0, 0]])
+    f = torch.tensor([[5.0, 5.0, 0], [6.0, 4.0, 0]])  # world 0: an equal squeeze
     s = make_state(c=c, n=n, f=f)
     grip = dataclasses.replace(CFG, r_o_force="opposing", r_o_contact="opposing")
     touch = R.r_o(s, make_cmd(), dataclasses.replace(CFG, r_o_force="opposing"))
     r = R.r_o(s, make_cmd(), grip)
-    assert r[0] == pytest.approx(touch[0])  # squeezing pads keep all of r_o
+    assert r[0] == pytest.approx(touch[0])  # fully opposed pads keep their contact and alignment
     assert r[1] == 0.0 and touch[1] > 0  # pads pressing the object one way earn none of it
-    # a pad half opposed: half its contact and alignment (n_ref is +z here, the force is at 45 degrees)
+    # a pad partly opposed keeps that fraction of its contact and alignment (n_ref is +z here)
     n45 = torch.tensor([[[0.0, 0.6, 0.8], [0, -1, 0], [0, 0, 0]]] * W)
     half = R.r_o(make_state(c=c, n=n45, f=torch.tensor([[5.0, 3.0, 0]] * W)), make_cmd(), grip)
     # pad 0 (3, 4 N in y, z): 3 N of its 5 N opposed by pad 1: c = 0.6, align 0.8 * 0.6, f term 3 / 5;

@@ -345,13 +345,14 @@ def test_episode_stats_split_success_and_mimic_by_grasp_type_and_finger_group():
 
     groups = {"2-3": torch.tensor([False, True]), "4-5": torch.tensor([True, False])}
     stats = EpisodeStats(num_envs=3, device="cpu", types=("power_sphere", "tripod"), groups=groups)
-    # rows: count, success, lift_height, alpha_mimic, r_o; columns: the two types
-    per_type = torch.tensor([[2.0, 1.0], [1.0, 0.0], [0.10, 0.01], [1.2, 0.3], [4.0, 0.5]])
+    # rows: count, success, lift_height, alpha_mimic, r_o, squeeze; columns: the two types
+    per_type = torch.tensor([[2.0, 1.0], [1.0, 0.0], [0.10, 0.01], [1.2, 0.3], [4.0, 0.5], [6.0, 0.2]])
     stats.step(torch.zeros(3), torch.tensor([1.0, 1.0, 1.0]), {"episode": {"per_type": per_type}})
     s = stats.summary()
     assert s["type/power_sphere/success_rate"] == 0.5 and s["type/tripod/success_rate"] == 0.0
     assert s["type/power_sphere/alpha_mimic"] == pytest.approx(0.6) and s["type/tripod/r_o"] == 0.5
     assert s["group/4-5/episodes"] == 2 and s["group/2-3/lift_height"] == pytest.approx(0.01)
+    assert s["type/power_sphere/squeeze"] == 3.0 and s["group/2-3/squeeze"] == pytest.approx(0.2)
     again = stats.summary()  # cleared: no episodes, no rates
     assert again["type/tripod/episodes"] == 0 and math.isnan(again["type/tripod/success_rate"])
     # over iterations, weighted by the episodes each saw

@@ -58,7 +58,7 @@ def plot_curve(runs: list[Path], out: Path, window: int = 10, title: str = "") -
         m = read_metrics(run)
         x = m["env_steps"] / 1e6
         color = None
-        for ax, (_t, key, group_key, scale) in zip(axes, PANELS, strict=False):
+        for ax, (_t, key, group_key, scale) in zip(axes, PANELS, strict=True):
             if key in m:
                 y = m[key] * scale
                 (line,) = ax.plot(x, smooth(y, window), label=run.name, color=color)
@@ -77,7 +77,7 @@ def plot_curve(runs: list[Path], out: Path, window: int = 10, title: str = "") -
                 if 0 < i <= len(x):
                     for ax in axes[: len(PANELS)]:
                         ax.axvline(x[i - 1], color=color, linestyle=":", linewidth=0.8)
-    for ax, (t, *_r) in zip(axes, PANELS, strict=False):
+    for ax, (t, *_r) in zip(axes, PANELS, strict=True):
         ax.set(xlabel="environment steps (millions)")
         ax.set_title(f"{t}; mean of {window} iterations", fontsize=9)
         ax.grid(alpha=0.3)
@@ -85,8 +85,6 @@ def plot_curve(runs: list[Path], out: Path, window: int = 10, title: str = "") -
             ax.text(0.5, 0.5, "not in these runs' metrics", ha="center", va="center", transform=ax.transAxes)
     axes[0].set_ylim(0, 100)
     axes[0].legend(fontsize=7)
-    for ax in axes[len(PANELS) :]:
-        ax.axis("off")
     if title:
         fig.suptitle(title, fontsize=10)
     out = Path(out)
@@ -123,7 +121,7 @@ def benchmark_row(run: Path, window: int = 50) -> dict[str, float]:
         row[f"success_{g}"] = means["success_rate"]
         row[f"lift_{g}"] = means["lift_height"]
         row[f"alpha_mimic_{g}"] = means["alpha_mimic"]
-        row[f"squeeze_{g}"] = means.get("squeeze", math.nan)
+        row[f"squeeze_{g}"] = means["squeeze"]
     return row
 
 

@@ -67,7 +67,8 @@ MEASUREMENTS: tuple[Measurement, ...] = (
                 doc="the episode's mean of the reward's object (lift) term"),
     Measurement("squeeze", np.float32, train="squeeze", per_type=True, trial=False, summary="",
                 doc="the engaged links' opposing force on the object at the grasp phase's last step (N, "
-                    "rewards.opposing_force): 0 when they press it one way or do not touch it"),
+                    "rewards.opposing_force): 0 when they press it one way, do not touch it, or the episode "
+                    "ended (or started, rsl-rl's random episode start) past that step"),
 )  # fmt: skip
 TRAINED = tuple(m for m in MEASUREMENTS if m.train)
 TRIAL_KEYS = tuple(m.name for m in MEASUREMENTS if m.trial)

@@ -80,13 +80,15 @@ def force_term(f: torch.Tensor, cfg: RewardConfig) -> torch.Tensor:
 def opposing_force(s: GraspState) -> torch.Tensor:
     """(W, L) the part of each link's force on the object that the rest of the hand opposes.
 
-    max(0, -F_l . R_l / |R_l|) with R_l the sum of the other links' forces: pads that squeeze the
-    object between them keep their whole force, pads that all press it the same way (into the
-    table) keep none, and a link touching alone has nothing to push against."""
+    min(max(0, -F_l . R_l / |R_l|), |R_l|) with R_l the sum of the other links' forces: pads that
+    squeeze the object between them keep the force they balance, pads that all press it the same way
+    (into the table) keep none, a link touching alone has nothing to push against, and a hard push
+    against a light touch counts only as much as the touch pushes back."""
     F = s.f[..., None] * s.n
     rest = F.sum(1, keepdim=True) - F
-    rest = rest / rest.norm(dim=-1, keepdim=True).clamp_min(1e-6)
-    return (-(F * rest).sum(-1)).clamp_min(0.0)
+    back = rest.norm(dim=-1)
+    along = -(F * rest).sum(-1) / back.clamp_min(1e-6)
+    return torch.minimum(along.clamp_min(0.0), back)
 
 
 def r_o(s: GraspState, cmd: GraspCommand, cfg: RewardConfig) -> torch.Tensor:
