@@ -408,3 +408,55 @@ def test_a_fallen_or_pushed_object_terminates_and_a_full_episode_times_out(hand,
         _, _, done, extras = env.step(torch.zeros(3, env.num_actions))
         steps += 1
     assert steps == env.max_episode_length and extras["time_outs"][2]  # world 2 ran to the time limit
+
+
+def test_grasp_facing_start_puts_the_grasp_centre_at_the_standoff(hand, objects):
+    """reset.facing=grasp backs the template's grasp centre (not the palm pad) off the object along the
+    approach direction; a tripod's palm then starts farther back than with facing=palm."""
+    from grit_cli.task.config import ResetConfig
+    from grit_cli.task.geometry import quat_apply
+
+    def start(facing):
+        cfg = TaskConfig(reset=ResetConfig(facing=facing), episode=EpisodeConfig(early_stop=False))
+        env = make_env(hand, objects[:1], ["tripod"], num_envs=8, cfg=cfg)
+        force(env, taxonomy=[0] * 8, azimuth=[0.8 * k for k in range(8)], elevation=[0.6] * 8, yaw=[0.0] * 8)
+        s, rc = env.state, env.cfg.reset
+        offset = env.cmd.c_ref if facing == "grasp" else env._palm_offset.expand(8, 3)
+        point = s.wrist_pos + quat_apply(s.wrist_quat, offset)
+        e = env.obj_start - point  # object origin - the facing point
+        along = (e * env.cmd.d_trgt).sum(-1) - env.obj_radius
+        lateral = (e - (e * env.cmd.d_trgt).sum(-1, keepdim=True) * env.cmd.d_trgt).norm(dim=-1)
+        noise = math.sqrt(3) * rc.position_noise
+        assert (along > rc.standoff[0] - noise).all() and (along < rc.standoff[1] + noise).all()
+        assert (lateral < noise).all()
+        return env.features.x_rel.norm(dim=-1)  # the palm pad's distance to the object centre
+
+    assert (start("grasp") > start("palm") + 0.04).all()
+
+
+def test_scripted_grasp_reference_closes_on_the_object_and_lifts_it(hand, objects):
+    """scripted:grasp (the feasibility reference of `grit eval`) brings the power sphere's grasp centre to
+    the Rubik's cube and closes: the engaged links touch it, and some approaches lift it 5 cm for 3 s."""
+    from grit_cli.eval.policies import GraspCentrePolicy
+
+    cube = [o for o in objects if o.name == "077_rubiks_cube"]
+    env = make_env(hand, cube, ["power_sphere"], num_envs=8)
+    azimuth = [math.pi / 4 * k for k in range(8)]
+    force(env, taxonomy=[0] * 8, azimuth=azimuth, elevation=[math.radians(30)] * 8, yaw=[0.0] * 8)
+    policy = GraspCentrePolicy()
+    policy.bind(env)
+    touching = torch.zeros(8, dtype=torch.bool)
+    ended = torch.zeros(8, dtype=torch.bool)
+    success = torch.zeros(8, dtype=torch.bool)
+    for t in range(env.max_episode_length):
+        _, _, done, _ = env.step(policy(None))
+        if t == env.grasp_steps - 1:
+            touching = (env.state.c * env.cmd.b).sum(-1) >= 2
+            assert policy.closing.all()
+        new = done.bool() & ~ended
+        success |= new & env.last_episode["success"].bool()
+        ended |= done.bool()
+        if ended.all():
+            break
+    assert touching.sum() >= 4, "most approaches should touch the cube with two engaged links or more"
+    assert success.any(), "no approach lifted the cube"

@@ -5,8 +5,9 @@ A policy (grit_cli.task.protocol.Policy) maps the environment's observation Tens
 whose episode ended. A trained
 policy comes with the task config it was trained with (observation blocks, reward formulation,
 timing), and the evaluation must reuse it. Scripted controllers (`scripted:zero`,
-`scripted:reach-close`) need no training: they are floors to compare against and let the protocol
-run before any training has finished.
+`scripted:reach-close`, `scripted:grasp`) need no training: they are floors to compare against, let the
+protocol run before any training has finished, and (`scripted:grasp`, privileged) measure whether a
+grasp type can lift an object at all under the task's start, action law and lift.
 """
 
 from __future__ import annotations
@@ -25,8 +26,8 @@ from grit_cli.errors import GritError
 from grit_cli.hands import DEFAULT_HAND
 from grit_cli.rl.config import upgrade_config
 from grit_cli.task.config import TaskConfig
-from grit_cli.task.control import action_for_target
-from grit_cli.task.geometry import quat_apply_inverse
+from grit_cli.task.control import action_for_target, closing_action
+from grit_cli.task.geometry import quat_apply, quat_apply_inverse
 
 # ----------------------------------------------------------------------------- scripted controllers
 
@@ -80,7 +81,58 @@ class ReachClosePolicy:
         return a.clamp(-1.0, 1.0)
 
 
-SCRIPTED = {"zero": ZeroPolicy, "reach-close": ReachClosePolicy}
+class GraspCentrePolicy:
+    """Bring the template's grasp centre onto the object centre, then close the engaged digits.
+
+    A privileged feasibility reference for a grasp type (is the task, as configured, solvable by a
+    sensible grasp?): it keeps the wrist's orientation and first lines the grasp centre (the mean of
+    the engaged pads at q_ref, `GraspCommand.c_ref`) up with the object centre across the palm normal,
+    staying `clearance` m outside the object's bounding radius along it, then advances onto the centre
+    at up to `speed` m per step. The fingers keep their start pose until the grasp centre is within
+    `close_gap` of the object centre or `close_by` steps have passed; then the wrist stops and the
+    engaged joints are driven `overshoot` rad past q_ref (as `grit bench grip` closes), through the
+    lift the environment scripts.
+    """
+
+    def __init__(
+        self, clearance: float = 0.02, lateral_tol: float = 0.01, speed: float = 0.01,
+        close_gap: float = 0.01, close_by: int = 30, overshoot: float = 0.5,
+    ):  # fmt: skip
+        self.clearance, self.lateral_tol, self.speed = clearance, lateral_tol, speed
+        self.close_gap, self.close_by, self.overshoot = close_gap, close_by, overshoot
+
+    def bind(self, env) -> None:
+        self.env = env
+        self.closing = torch.zeros(env.num_envs, dtype=torch.bool, device=env.device)
+
+    def __call__(self, obs) -> torch.Tensor:
+        env = self.env
+        s, ft, ac = env.state, env.features, env.cfg.action
+        t = env.episode_length_buf
+        a = torch.zeros(env.num_envs, env.num_actions, device=env.device)
+        centre = s.wrist_pos + quat_apply(s.wrist_quat, env.cmd.c_ref)
+        e = ft.palm_pos + ft.x_rel - centre  # object centre - grasp centre
+        along = (e * ft.d_w).sum(-1, keepdim=True)
+        lateral = e - along * ft.d_w
+        aligned = lateral.norm(dim=-1, keepdim=True) < self.lateral_tol
+        # off the line: move across it and in along it only down to the clearance plane
+        room = (along - (env.obj_radius[:, None] + self.clearance)).clamp_min(0.0)
+        step = torch.where(aligned, e, lateral + room * ft.d_w)
+        n = step.norm(dim=-1, keepdim=True).clamp_min(1e-9)
+        step = step / n * n.clamp(max=self.speed)
+        self.closing = (self.closing & (t > 0)) | (e.norm(dim=-1) < self.close_gap) | (t >= self.close_by)
+        step = step * (~self.closing)[:, None].float()
+        a[:, :3] = quat_apply_inverse(s.wrist_quat, step) / ac.wrist_pos_scale
+        tax = env.cmd.tax
+        close = closing_action(
+            s.q, env.q_target, env.cmd.q_ref, env.q_open, env.templates.joint_active[tax], ac, self.overshoot
+        )
+        hold = action_for_target(env.q_start[tax], s.q, env.q_target, env.cmd.q_ref, ac)
+        a[:, 7:] = torch.where(self.closing[:, None], close, hold)
+        return a.clamp(-1.0, 1.0)
+
+
+SCRIPTED = {"zero": ZeroPolicy, "reach-close": ReachClosePolicy, "grasp": GraspCentrePolicy}
 SCRIPTED_PREFIX = "scripted:"
 
 

@@ -188,6 +188,7 @@ LEGACY_TASK_VALUES = {
     ("obs", "phase"): False,
     ("reward", "r_o_force"): "magnitude",
     ("reward", "r_o_contact"): "touch",
+    ("reset", "facing"): "palm",
 }
 
 

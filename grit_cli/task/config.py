@@ -97,6 +97,13 @@ class ResetConfig:
     starts; the open hand starts 15 of the 30 types below alpha_mimic 0.015, where r_o gives no signal,
     and learned 0.3 % against 1.7 % half-way shaped, BENCHMARKS.md runs 4, 5). Only observations that
     carry the grasp type start pre-shaped: rdg and graspxl start open."""
+    facing: Literal["palm", "grasp"] = "palm"
+    """The hand point placed `standoff` outside the object along the approach direction at the start:
+    palm, the palm pad; grasp, the template's grasp centre (the mean of its engaged pads at q_ref, the
+    point r_h's hand_centre=grasp pulls to the object), which for a pinch lies 8-10 cm from the palm
+    along the fingers and out of the palm, so that approaching straight in brings the pads around the
+    object instead of the fingers over it. The paper randomizes the initial wrist position without
+    saying about which point."""
     pregrasp_open: float = 0.4
     """How far each engaged joint starts from q_ref toward the open hand in the pregrasp start (rad);
     below reward.tau_act, so the start is inside the mimic margin."""

@@ -253,12 +253,16 @@ class GraspEnv:
         oq = quat_from_axis_angle(up, yaw)
         op = torch.zeros(W, 3, device=dev)
         op[:, 2] = self.obj_rest
-        # wrist: palm centre backed off from the object along -d, plus noise, kept above the table
-        palm_offset = self._palm_offset
+        # wrist: the facing point (palm pad or grasp centre) backed off from the object along -d, plus
+        # noise, kept above the table
+        if rc.facing == "grasp" and self.cfg.obs.kind == "grit":
+            offset = self.templates.centre[tax]
+        else:
+            offset = self._palm_offset.expand(W, 3)
         standoff = self._uniform(*rc.standoff, W, 5)
-        palm = op - d * (self.obj_radius + standoff)[:, None]
+        facing = op - d * (self.obj_radius + standoff)[:, None]
         noise = torch.stack([self._uniform(-1.0, 1.0, W, 6 + k) for k in range(3)], -1) * rc.position_noise
-        wp = palm - quat_apply(wq, palm_offset.expand(W, 3)) + noise
+        wp = facing - quat_apply(wq, offset) + noise
         wp[:, 2] = wp[:, 2].clamp(min=rc.min_wrist_height)
         qpos = self.qpos_start[tax].clone()
         q0 = self.q_start[tax]
