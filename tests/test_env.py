@@ -448,15 +448,21 @@ def test_scripted_grasp_reference_closes_on_the_object_and_lifts_it(hand, object
     touching = torch.zeros(8, dtype=torch.bool)
     ended = torch.zeros(8, dtype=torch.bool)
     success = torch.zeros(8, dtype=torch.bool)
+    closed_early = torch.zeros(8, dtype=torch.bool)
     for t in range(env.max_episode_length):
         _, _, done, _ = env.step(policy(None))
+        policy.reset(done)
+        if t < round(policy.close_at * env.grasp_steps) - 1:
+            closed_early |= policy.closing  # reached the object centre before the time to close
         if t == env.grasp_steps - 1:
             touching = (env.state.c * env.cmd.b).sum(-1) >= 2
             assert policy.closing.all()
         new = done.bool() & ~ended
         success |= new & env.last_episode["success"].bool()
+        assert not policy.closing[new].any(), "a new episode starts approaching again"
         ended |= done.bool()
         if ended.all():
             break
+    assert closed_early.any(), "no approach brought the grasp centre onto the object centre"
     assert touching.sum() >= 4, "most approaches should touch the cube with two engaged links or more"
     assert success.any(), "no approach lifted the cube"

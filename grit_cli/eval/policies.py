@@ -13,6 +13,7 @@ grasp type can lift an object at all under the task's start, action law and lift
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import json
 from collections.abc import Mapping
 from pathlib import Path
@@ -87,23 +88,27 @@ class GraspCentrePolicy:
     A privileged feasibility reference for a grasp type (is the task, as configured, solvable by a
     sensible grasp?): it keeps the wrist's orientation and first lines the grasp centre (the mean of
     the engaged pads at q_ref, `GraspCommand.c_ref`) up with the object centre across the palm normal,
-    staying `clearance` m outside the object's bounding radius along it, then advances onto the centre
-    at up to `speed` m per step. The fingers keep their start pose until the grasp centre is within
-    `close_gap` of the object centre or `close_by` steps have passed; then the wrist stops and the
-    engaged joints are driven `overshoot` rad past q_ref (as `grit bench grip` closes), through the
-    lift the environment scripts.
+    moving along the normal to (or back to) `clearance` m outside the object's footprint radius while it
+    does, then advances onto the centre at up to `speed` m per step. The fingers keep their start pose
+    until the grasp centre is within `close_gap` of the object centre or a `close_at` fraction of the
+    grasp phase has passed; then the wrist stops, the engaged joints are driven `overshoot` rad past q_ref
+    and the others held at q_ref (as `grit bench grip` closes), through the lift the environment scripts.
     """
 
     def __init__(
         self, clearance: float = 0.02, lateral_tol: float = 0.01, speed: float = 0.01,
-        close_gap: float = 0.01, close_by: int = 30, overshoot: float = 0.5,
+        close_gap: float = 0.01, close_at: float = 0.6, overshoot: float = 0.5,
     ):  # fmt: skip
         self.clearance, self.lateral_tol, self.speed = clearance, lateral_tol, speed
-        self.close_gap, self.close_by, self.overshoot = close_gap, close_by, overshoot
+        self.close_gap, self.close_at, self.overshoot = close_gap, close_at, overshoot
 
     def bind(self, env) -> None:
         self.env = env
         self.closing = torch.zeros(env.num_envs, dtype=torch.bool, device=env.device)
+
+    def reset(self, done: torch.Tensor) -> None:
+        """Worlds whose episode ended start their next one approaching again."""
+        self.closing &= ~done.to(self.closing.device).bool()
 
     def __call__(self, obs) -> torch.Tensor:
         env = self.env
@@ -115,12 +120,13 @@ class GraspCentrePolicy:
         along = (e * ft.d_w).sum(-1, keepdim=True)
         lateral = e - along * ft.d_w
         aligned = lateral.norm(dim=-1, keepdim=True) < self.lateral_tol
-        # off the line: move across it and in along it only down to the clearance plane
-        room = (along - (env.obj_radius[:, None] + self.clearance)).clamp_min(0.0)
+        # off the line: move across it, and along it to the clearance plane outside the object
+        room = along - (env.obj_radius[:, None] + self.clearance)
         step = torch.where(aligned, e, lateral + room * ft.d_w)
         n = step.norm(dim=-1, keepdim=True).clamp_min(1e-9)
-        step = step / n * n.clamp(max=self.speed)
-        self.closing = (self.closing & (t > 0)) | (e.norm(dim=-1) < self.close_gap) | (t >= self.close_by)
+        step = step / n * n.clamp(max=min(self.speed, ac.wrist_pos_scale))
+        close_by = round(self.close_at * env.grasp_steps)
+        self.closing = (self.closing & (t > 0)) | (e.norm(dim=-1) < self.close_gap) | (t >= close_by)
         step = step * (~self.closing)[:, None].float()
         a[:, :3] = quat_apply_inverse(s.wrist_quat, step) / ac.wrist_pos_scale
         tax = env.cmd.tax
@@ -238,7 +244,8 @@ def load_eval_policy(spec: str, device: str | torch.device) -> LoadedPolicy:
             DEFAULT_HAND,
             None,
             describe("scripted", spec, spec, task),
-            sha256_json(spec),
+            # the controller's code is its content: an edited controller is evaluated again
+            sha256_json([spec, inspect.getsource(SCRIPTED[name])]),
         )
     from grit_cli.rl.run_dir import resolve_run_path
 

@@ -102,7 +102,8 @@ class ResetConfig:
     palm, the palm pad; grasp, the template's grasp centre (the mean of its engaged pads at q_ref, the
     point r_h's hand_centre=grasp pulls to the object), which for a pinch lies 8-10 cm from the palm
     along the fingers and out of the palm, so that approaching straight in brings the pads around the
-    object instead of the fingers over it. The paper randomizes the initial wrist position without
+    object instead of the fingers over it. Only observations that carry the grasp type start this way
+    (rdg and graspxl face with the palm). The paper randomizes the initial wrist position without
     saying about which point. Default palm by measurement: grasp did not move the precision pair (run P8
     against P1, BENCHMARKS.md: 0.3 % against 0.0-0.4 % at 1.2 M steps)."""
     pregrasp_open: float = 0.4
