@@ -28,9 +28,19 @@ from grit_cli.hands import DEFAULT_HAND
 from grit_cli.rl.config import upgrade_config
 from grit_cli.task.config import TaskConfig
 from grit_cli.task.control import action_for_target, closing_action
-from grit_cli.task.geometry import quat_apply, quat_apply_inverse
+from grit_cli.task.geometry import quat_apply_inverse
+from grit_cli.task.rewards import grasp_centre_offset
 
 # ----------------------------------------------------------------------------- scripted controllers
+
+
+def wrist_action(env, step: torch.Tensor, limit: float) -> torch.Tensor:
+    """The wrist-position action (W, 3) that moves the wrist by the world displacement `step`, at most
+    `limit` m (within the action's scale)."""
+    ac = env.cfg.action
+    n = step.norm(dim=-1, keepdim=True).clamp_min(1e-9)
+    step = step / n * n.clamp(max=min(limit, ac.wrist_pos_scale))
+    return quat_apply_inverse(env.state.wrist_quat, step) / ac.wrist_pos_scale
 
 
 class ZeroPolicy:
@@ -69,11 +79,8 @@ class ReachClosePolicy:
         s, ft, ac = env.state, env.features, env.cfg.action
         t = env.episode_length_buf
         a = torch.zeros(env.num_envs, env.num_actions, device=env.device)
-        step = self.gain * ft.x_rel
-        n = step.norm(dim=-1, keepdim=True).clamp_min(1e-9)
-        step = step / n * n.clamp(max=ac.wrist_pos_scale)
         reach = (ft.d_link[:, env.palm_link] > self.stop_gap) & (t < self.reach_steps)
-        a[:, :3] = quat_apply_inverse(s.wrist_quat, step * reach[:, None].float()) / ac.wrist_pos_scale
+        a[:, :3] = wrist_action(env, self.gain * ft.x_rel, ac.wrist_pos_scale) * reach[:, None].float()
         # fingers: where they are until close_after (the joints now, or the held target), then q_ref
         close = (t >= self.close_after)[:, None]
         hold = s.q if ac.joint_mode == "current" else env.q_target
@@ -115,20 +122,16 @@ class GraspCentrePolicy:
         s, ft, ac = env.state, env.features, env.cfg.action
         t = env.episode_length_buf
         a = torch.zeros(env.num_envs, env.num_actions, device=env.device)
-        centre = s.wrist_pos + quat_apply(s.wrist_quat, env.cmd.c_ref)
-        e = ft.palm_pos + ft.x_rel - centre  # object centre - grasp centre
+        e = grasp_centre_offset(s, ft, env.cmd)
         along = (e * ft.d_w).sum(-1, keepdim=True)
         lateral = e - along * ft.d_w
         aligned = lateral.norm(dim=-1, keepdim=True) < self.lateral_tol
         # off the line: move across it, and along it to the clearance plane outside the object
         room = along - (env.obj_radius[:, None] + self.clearance)
         step = torch.where(aligned, e, lateral + room * ft.d_w)
-        n = step.norm(dim=-1, keepdim=True).clamp_min(1e-9)
-        step = step / n * n.clamp(max=min(self.speed, ac.wrist_pos_scale))
         close_by = round(self.close_at * env.grasp_steps)
-        self.closing = (self.closing & (t > 0)) | (e.norm(dim=-1) < self.close_gap) | (t >= close_by)
-        step = step * (~self.closing)[:, None].float()
-        a[:, :3] = quat_apply_inverse(s.wrist_quat, step) / ac.wrist_pos_scale
+        self.closing |= (e.norm(dim=-1) < self.close_gap) | (t >= close_by)
+        a[:, :3] = wrist_action(env, step, self.speed) * (~self.closing)[:, None].float()
         tax = env.cmd.tax
         close = closing_action(
             s.q, env.q_target, env.cmd.q_ref, env.q_open, env.templates.joint_active[tax], ac, self.overshoot

@@ -256,7 +256,7 @@ class GraspEnv:
         # wrist: the facing point (palm pad or grasp centre) backed off from the object along -d, plus
         # noise, kept above the table
         if rc.facing == "grasp" and self.cfg.obs.kind == "grit":
-            offset = self.templates.centre[tax]
+            offset = self.cmd.c_ref  # the masked worlds' rows were just assigned
         else:
             offset = self._palm_offset.expand(W, 3)
         standoff = self._uniform(*rc.standoff, W, 5)

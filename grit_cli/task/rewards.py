@@ -43,12 +43,14 @@ class RewardContext:
 # ----------------------------------------------------------------------------- GRIT terms
 
 
+def grasp_centre_offset(s: GraspState, ft: Features, cmd: GraspCommand) -> torch.Tensor:
+    """(W, 3) object centre minus the template's grasp centre (the mean engaged pad at q_ref), world."""
+    return ft.palm_pos + ft.x_rel - (s.wrist_pos + quat_apply(s.wrist_quat, cmd.c_ref))
+
+
 def hand_offset(s: GraspState, ft: Features, cmd: GraspCommand, cfg: RewardConfig) -> torch.Tensor:
     """(W, 3) object centre minus r_h's hand point: x_rel (the palm pad), or the template's grasp centre."""
-    if cfg.hand_centre == "palm":
-        return ft.x_rel
-    centre = s.wrist_pos + quat_apply(s.wrist_quat, cmd.c_ref)
-    return ft.palm_pos + ft.x_rel - centre
+    return ft.x_rel if cfg.hand_centre == "palm" else grasp_centre_offset(s, ft, cmd)
 
 
 def r_h(s: GraspState, ft: Features, cmd: GraspCommand, cfg: RewardConfig) -> torch.Tensor:
