@@ -163,6 +163,9 @@ def test_r_pen_unintended_and_off_template():
     p = R.r_pen(s, make_cmd(), CFG)
     assert p[0] == pytest.approx(1.0 * 1 + 0.5 * 1.0)  # link 2 touches the object but is not engaged
     assert p[1] == pytest.approx(0.5 * 2 + 0.5 * 0.5)  # two table contacts, one with 2.5 N
+    # lambda_off scales the off-template term alone
+    p = R.r_pen(s, make_cmd(), dataclasses.replace(CFG, lambda_off=0.2))
+    assert p.tolist() == pytest.approx([0.2 * (1.0 + 0.5), 0.5 * 2 + 0.5 * 0.5])
 
 
 def test_mje_tolerance():

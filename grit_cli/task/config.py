@@ -9,7 +9,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Literal, get_args
 
-from grit_cli.config import positive
+from grit_cli.config import at_least, positive
 from grit_cli.sim.scene import PhysicsConfig
 
 RewardName = Literal["grit", "naive-sum", "rdg", "graspxl"]
@@ -257,6 +257,10 @@ class RewardConfig:
     lambda_un_c: float = 0.5
     lambda_un_i: float = 0.5
     """r_pen: unintended (hand-table) contacts and impulses."""
+    lambda_off: float = at_least(1.0, 0.0)
+    """r_pen's off-template term is lambda_off (lambda_c c + lambda_i f) on the links the template leaves
+    out; 1, the paper's (the same lambda_c, lambda_i as r_o). Below 1 a lift held partly by such links
+    (a folded resting finger, the phalanges behind a pinch's pads) can outearn pressing the object."""
     w_mimic: float | None = None
     """Weight of alpha_mimic added to the additive formulations (naive-sum: r = r_h + r_o - r_pen +
     w_mimic * alpha_mimic; rdg, graspxl: their reward + w_mimic * alpha_mimic, the paper's Fig. 5

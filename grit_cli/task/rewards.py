@@ -132,7 +132,7 @@ def alpha_mimic(s: GraspState, cmd: GraspCommand, cfg: RewardConfig) -> torch.Te
 def r_pen(s: GraspState, cmd: GraspCommand, cfg: RewardConfig) -> torch.Tensor:
     """Penalize hand-table contacts and object contacts on links the template leaves out."""
     unintended = cfg.lambda_un_c * s.c_un + cfg.lambda_un_i * force_term(s.f_un, cfg)
-    off_template = (1.0 - cmd.b) * (cfg.lambda_c * s.c + cfg.lambda_i * force_term(s.f, cfg))
+    off_template = cfg.lambda_off * (1.0 - cmd.b) * (cfg.lambda_c * s.c + cfg.lambda_i * force_term(s.f, cfg))
     return (unintended + off_template).sum(-1)
 
 
