@@ -88,7 +88,7 @@ def ctx(action=None, prev=None) -> R.RewardContext:
     )
 
 
-CFG = RewardConfig(hand_centre="palm", r_o_norm="sum")  # the paper's r_h and r_o
+CFG = RewardConfig(hand_centre="palm", r_o_norm="sum", lambda_off=1.0)  # the paper's r_h, r_o, r_pen
 
 
 def test_r_h():

@@ -189,6 +189,7 @@ LEGACY_TASK_VALUES = {
     ("reward", "r_o_force"): "magnitude",
     ("reward", "r_o_contact"): "touch",
     ("reset", "facing"): "palm",
+    ("reward", "lambda_off"): 1.0,
 }
 
 

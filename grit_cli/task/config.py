@@ -257,10 +257,13 @@ class RewardConfig:
     lambda_un_c: float = 0.5
     lambda_un_i: float = 0.5
     """r_pen: unintended (hand-table) contacts and impulses."""
-    lambda_off: float = at_least(1.0, 0.0)
+    lambda_off: float = at_least(0.1, 0.0)
     """r_pen's off-template term is lambda_off (lambda_c c + lambda_i f) on the links the template leaves
-    out; 1, the paper's (the same lambda_c, lambda_i as r_o). Below 1 a lift held partly by such links
-    (a folded resting finger, the phalanges behind a pinch's pads) can outearn pressing the object."""
+    out; 1 is the paper's (the same lambda_c, lambda_i as r_o). At 1 a lift held partly by such links (a
+    folded resting finger, the phalanges behind a pinch's pads) earns less than pressing the object into
+    the table, and the precision types never lift. Default 0.1, measured (BENCHMARKS.md, runs P10 and B5):
+    success 0.4 -> 5.1 % on the precision pair and 1.0 -> 7.3 % on the 30-type benchmark, contact
+    precision 0.86 -> 0.72."""
     w_mimic: float | None = None
     """Weight of alpha_mimic added to the additive formulations (naive-sum: r = r_h + r_o - r_pen +
     w_mimic * alpha_mimic; rdg, graspxl: their reward + w_mimic * alpha_mimic, the paper's Fig. 5
