@@ -105,7 +105,8 @@ class ResetConfig:
     object instead of the fingers over it. Only observations that carry the grasp type start this way
     (rdg and graspxl face with the palm). The paper randomizes the initial wrist position without
     saying about which point. Default palm by measurement: grasp did not move the precision pair (run P8
-    against P1, BENCHMARKS.md: 0.3 % against 0.0-0.4 % at 1.2 M steps)."""
+    against P1, BENCHMARKS.md: 0.3 % against 0.0-0.4 % at 1.2 M steps), nor the 30-type benchmark with
+    lambda_off=0.1 (row B6 against B5: 6.6 % against 7.3 % at 1.4 M steps)."""
     pregrasp_open: float = 0.4
     """How far each engaged joint starts from q_ref toward the open hand in the pregrasp start (rad);
     below reward.tau_act, so the start is inside the mimic margin."""
