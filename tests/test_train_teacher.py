@@ -94,6 +94,23 @@ def test_episode_stats_average_the_episodes_that_ended():
     assert s["train/episode_return"] == pytest.approx((3.0 + 1.0) / 2) and s["train/episode_length"] == 2.0
 
 
+def test_the_summary_says_how_long_the_learning_rate_sat_at_rsl_rls_floor():
+    from grit_cli.cli.train_teacher import _ppo_line
+    from grit_cli.rl.teacher import _ppo_health
+
+    rows = [{"loss/learning_rate": lr, "policy/action_std": std}
+            for lr, std in ((5e-4, 0.5), (1e-5, 0.49), (1e-5, 0.48), (1.0e-5, 0.478))]  # fmt: skip
+    h = _ppo_health(rows)
+    assert h["lr_at_floor"] == 0.75 and h["action_std"] == (0.5, 0.478)
+    (line,) = _ppo_line(h)
+    assert "75% of iterations" in line and "0.500 -> 0.478" in line and "ratio clip" in line
+    (line,) = _ppo_line(_ppo_health(rows[:2]))  # half the iterations: the warning starts here
+    assert "50% of iterations" in line and "ratio clip" in line
+    (line,) = _ppo_line(_ppo_health(rows[:1]))
+    assert "0% of iterations" in line and "ratio clip" not in line
+    assert _ppo_line(_ppo_health([])) == []
+
+
 def test_metrics_table_writes_a_stamped_h5_and_truncates(tmp_path: Path):
     t = MetricsTable()
     for i in range(3):
@@ -116,6 +133,7 @@ def test_tiny_cpu_run_writes_checkpoint_metrics_and_manifest(tiny_run):
     _, run, summary = tiny_run
     assert summary["status"] == "finished" and summary["iterations"] == 2
     assert summary["env_steps"] == 2 * 4 * STEPS
+    assert 0.0 <= summary["lr_at_floor"] <= 1.0 and summary["action_std"][0] == pytest.approx(0.5, abs=0.01)
     assert {p.name for p in (run / "checkpoints").iterdir()} == {"model_0.pt", "model_1.pt"}
     m = read_manifest(run, TEACHER)
     assert m.extra["status"] == "finished" and m.extra["checkpoint"] == "checkpoints/model_1.pt"

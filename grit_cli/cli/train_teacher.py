@@ -44,8 +44,20 @@ def format_summary(s: dict) -> str:
         f"inside env.step ({s['num_envs']} worlds, {s['world_size']} process(es), {s['device']}, "
         f"{s['backend']})",
         f"checkpoint: {s['checkpoint']}",
+        *_ppo_line(s),
         *_type_tables(s),
     ])  # fmt: skip
+
+
+def _ppo_line(s: dict) -> list[str]:
+    floor, std = s.get("lr_at_floor"), s.get("action_std")
+    if floor is None or std is None:
+        return []
+    line = (f"ppo: learning rate at rsl-rl's floor in {100 * floor:.0f}% of iterations; "
+            f"action std {std[0]:.3f} -> {std[1]:.3f}")  # fmt: skip
+    if floor >= 0.5:
+        line += " (the ratio clip bounds each update, not desired_kl; the noise barely learns)"
+    return [line]
 
 
 def _type_tables(s: dict) -> list[str]:

@@ -16,6 +16,7 @@ from grit_cli.config import build, positive, to_dict
 from grit_cli.task.config import TaskConfig
 
 RSL_RL_VERSION = "5.5.1"  # the config keys below are those of rsl-rl-lib 5.x
+LR_FLOOR = 1e-5  # rsl-rl PPO's adaptive schedule never lowers the learning rate below this
 # rsl_rl.utils.resolve_nn_activation's names
 Activation = Literal["elu", "selu", "relu", "crelu", "lrelu", "tanh", "sigmoid", "softplus", "gelu", "swish",
                      "mish", "identity"]  # fmt: skip

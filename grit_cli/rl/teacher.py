@@ -26,7 +26,14 @@ from grit_cli.errors import GritError
 from grit_cli.hands import DEFAULT_HAND
 from grit_cli.rl import distributed, lifecycle
 from grit_cli.rl.checkpoint import load_checkpoint
-from grit_cli.rl.config import TeacherConfig, TrainTeacherOptions, changed_keys, from_dict, to_rsl_rl
+from grit_cli.rl.config import (
+    LR_FLOOR,
+    TeacherConfig,
+    TrainTeacherOptions,
+    changed_keys,
+    from_dict,
+    to_rsl_rl,
+)
 from grit_cli.rl.metrics import window_means
 from grit_cli.rl.run_dir import RunDir, open_run, resolve_run_path
 from grit_cli.rl.runner import TeacherRunner, TimedEnv
@@ -307,7 +314,22 @@ def _summary(run: RunDir, runner: TeacherRunner, start_it: int, plan: Plan) -> d
         # the last 50 iterations, episode-weighted: which grasp types learn
         "per_group": window_means(runner.metrics.rows, "group"),
         "per_type": window_means(runner.metrics.rows, "type"),
+        **_ppo_health(rows),
     }  # fmt: skip
+
+
+def _ppo_health(rows: list[dict]) -> dict[str, Any]:
+    """How often the adaptive learning rate sat at rsl-rl's floor, and how far the action noise moved.
+
+    At the floor the schedule no longer tracks desired_kl (each update is bound by the ratio clip), and
+    Adam moves the log-std by at most about the learning rate per step, so the noise stays near
+    network.init_std (BENCHMARKS.md, "Why B5 learns no faster per iteration")."""
+    lrs = [r["loss/learning_rate"] for r in rows if math.isfinite(r.get("loss/learning_rate", math.nan))]
+    stds = [r["policy/action_std"] for r in rows if math.isfinite(r.get("policy/action_std", math.nan))]
+    return {
+        "lr_at_floor": sum(lr <= 1.01 * LR_FLOOR for lr in lrs) / len(lrs) if lrs else None,
+        "action_std": (stds[0], stds[-1]) if stds else None,
+    }
 
 
 def _skipped_summary(run: RunDir) -> dict[str, Any]:
