@@ -20,6 +20,7 @@ import torch
 from conftest import ROOT, run_grit
 
 from grit_cli.artifacts import TEACHER, open_h5, read_manifest, verify_outputs
+from grit_cli.rl.config import NetworkConfig
 from grit_cli.rl.metrics import EpisodeStats, MetricsTable, read_metrics
 
 TEMPLATES = ROOT / "taxonomies" / "shadow_hand"
@@ -133,7 +134,8 @@ def test_tiny_cpu_run_writes_checkpoint_metrics_and_manifest(tiny_run):
     _, run, summary = tiny_run
     assert summary["status"] == "finished" and summary["iterations"] == 2
     assert summary["env_steps"] == 2 * 4 * STEPS
-    assert 0.0 <= summary["lr_at_floor"] <= 1.0 and summary["action_std"][0] == pytest.approx(0.5, abs=0.01)
+    assert 0.0 <= summary["lr_at_floor"] <= 1.0
+    assert summary["action_std"][0] == pytest.approx(NetworkConfig().init_std, abs=0.01)
     assert {p.name for p in (run / "checkpoints").iterdir()} == {"model_0.pt", "model_1.pt"}
     m = read_manifest(run, TEACHER)
     assert m.extra["status"] == "finished" and m.extra["checkpoint"] == "checkpoints/model_1.pt"

@@ -33,8 +33,14 @@ class NetworkConfig:
     """Running mean/std normalization of the inputs (saved in checkpoints, restored on resume)."""
     obs_clip: float = 5.0
     """Clip normalized inputs to +-this (0: rsl-rl's MLPModel unchanged); see grit_cli/rl/models.py."""
-    init_std: float = positive(0.5)
-    """Initial action noise std; actions are clipped to [-1, 1], so 1.0 saturates a third of them."""
+    init_std: float = positive(0.3)
+    """Initial action noise std; actions are clipped to [-1, 1], so 1.0 saturates a third of them. It
+    stays near this value for a whole CPU run: the adaptive learning rate sits at rsl-rl's floor, where
+    Adam moves the log-std by about 1e-5 a step. So this is the noise the policy explores and is measured
+    with. Default 0.3 by measurement (the paper gives none): against 0.5, the one key that differs, the
+    30-type benchmark reached 9.1 % against 7.3 % with both finger groups above 5 %, and kept the grasp
+    closer (alpha_mimic 0.73 against 0.61, MJE 0.17 against 0.27; learnability rows B8 and B5,
+    BENCHMARKS.md)."""
     std_type: Literal["scalar", "log"] = "log"
     """Parameterize the learned std directly or as its log (log keeps it positive)."""
 
