@@ -4,6 +4,7 @@ import json
 
 import pytest
 
+from grit_cli.task.config import TaskConfig
 from tests.conftest import run_grit
 
 
@@ -18,9 +19,11 @@ def test_bench_env_reports_env_and_bare_physics_and_writes_a_profile(tiny_ycb_se
     assert r.returncode == 0, r.stderr
     rows = json.loads(out.read_text())
     assert [row["num_envs"] for row in rows] == [2, 3]
+    task = TaskConfig()
+    nsub = round(task.episode.control_dt / task.physics.timestep)  # 5 at the defaults
     for row in rows:
-        assert row["backend"] == "cpu" and row["nsubsteps"] == 10 and row["failed_worlds"] == 0
-        assert row["env_physics_steps_per_s"] == pytest.approx(10 * row["env_steps_per_s"])
+        assert row["backend"] == "cpu" and row["nsubsteps"] == nsub and row["failed_worlds"] == 0
+        assert row["env_physics_steps_per_s"] == pytest.approx(nsub * row["env_steps_per_s"])
         assert row["ratio"] == pytest.approx(row["env_physics_steps_per_s"] / row["bare_physics_steps_per_s"])
         assert 0 < row["physics_share"] <= 1 and row["bare_held_physics_steps_per_s"] > 0
     ops = (prof / "env_3.ops.txt").read_text()

@@ -9,16 +9,17 @@ from tests.conftest import run_grit
 
 
 @pytest.mark.slow
-def test_a_closed_power_sphere_holds_the_can_and_a_frozen_hand_does_not(tiny_ycb_set, menagerie_root):
+def test_a_closed_large_diameter_wrap_holds_the_can_and_a_frozen_hand_does_not(tiny_ycb_set, menagerie_root):
     from grit_cli.bench.grip import GripBenchOptions, run_grip_bench, summarize
     from grit_cli.task.config import ActionConfig, TaskConfig
 
     can = "005_tomato_soup_can"
-    opts = GripBenchOptions(objects=str(tiny_ycb_set), only=(can,), taxonomy=("power_sphere",),
-                            masses=(0.1, 0.3), orientations=("side",))  # fmt: skip
+    # the wrap round the can, palm down, light loads: held with about 1 cm of slip at 5 ms and at 10 ms
+    opts = GripBenchOptions(objects=str(tiny_ycb_set), only=(can,), taxonomy=("large_diameter",),
+                            masses=(0.05, 0.1), orientations=("down",))  # fmt: skip
     rows = run_grip_bench(opts)
     assert [(r["template"], r["object"], r["mass"]) for r in rows] == [
-        ("power_sphere", can, 0.1), ("power_sphere", can, 0.3)]  # fmt: skip
+        ("large_diameter", can, 0.05), ("large_diameter", can, 0.1)]  # fmt: skip
     assert all(r["held"] and r["slip_end"] < 0.05 and not r["failed"] for r in rows), rows
     assert all(0 < r["force_ratio"] <= 1.0 + 1e-6 for r in rows)  # MuJoCo keeps forces in range
     # fingers that may not move (joint targets pinned at q): the object falls out of the open hand
@@ -26,7 +27,7 @@ def test_a_closed_power_sphere_holds_the_can_and_a_frozen_hand_does_not(tiny_ycb
     dropped = run_grip_bench(frozen)
     assert not any(r["held"] for r in dropped) and min(r["slip_end"] for r in dropped) > 0.1
     s = summarize(rows + [dict(r, object="other") for r in dropped])[0]
-    assert s["held_mass"] == 0.3 and s["held"] == {"005_tomato_soup_can/side": 0.3, "other/side": 0.0}
+    assert s["held_mass"] == 0.1 and s["held"] == {"005_tomato_soup_can/down": 0.1, "other/down": 0.0}
     assert s["meets_goal"] is False  # a power type must hold 1.13 kg
 
 

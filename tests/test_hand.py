@@ -146,8 +146,13 @@ def _track(hand, spec, seconds=2.0, speed=1.0, settle=0.0, setup=None, ctrl=None
     return max(err_p) * 1e3, np.degrees(max(err_r)), m, d
 
 
-# Menagerie's own timestep, and the environment's (grit_cli/sim/scene.py): 5 ms, implicitfast.
-TIMESTEPS = pytest.mark.parametrize("timestep", [0.002, 0.005])
+# Menagerie's own timestep, 5 ms, and the environment's (grit_cli/sim/scene.py): 10 ms, implicitfast.
+TIMESTEPS = pytest.mark.parametrize("timestep", [0.002, 0.005, 0.01])
+
+
+def _lag_limit_mm(timestep):
+    # MuJoCo raises the weld's 5 ms time constant to 2 timesteps: 20 ms at a 10 ms step lags ~4 mm here
+    return 3.0 if timestep <= 0.005 else 5.0
 
 
 def _spec(hand, timestep):
@@ -162,7 +167,7 @@ def test_wrist_tracks_a_moving_target_under_its_own_weight(hand, timestep):
     spec = _spec(hand, timestep)
     pos_mm, rot_deg, m, d = _track(hand, spec)
     assert m.opt.gravity[2] < -9  # the weld carries the hand's weight: no gravity compensation
-    assert pos_mm < 3.0 and rot_deg < 2.0
+    assert pos_mm < _lag_limit_mm(timestep) and rot_deg < 2.0
     # holding still, the sag under the hand's weight is far below a millimetre
     site, mocap = m.site(WRIST_SITE).id, m.body_mocapid[m.body(WRIST_TARGET).id]
     for _ in range(int(0.5 / timestep)):
@@ -193,7 +198,7 @@ def test_wrist_tracks_a_moving_target_holding_an_object(hand, timestep):
 
     pos_mm, rot_deg, m, d = _track(hand, spec, setup=lambda m, d: hand.set_q(m, d, wrap.q_ref),
                                       ctrl=squeeze, settle=0.5)  # fmt: skip
-    assert pos_mm < 3.0 and rot_deg < 2.0
+    assert pos_mm < _lag_limit_mm(timestep) and rot_deg < 2.0
     # the object was in the hand all along: after the ride it still sits where the wrap holds it
     site, obj = m.site(WRIST_SITE).id, m.body("object").id
     in_hand = d.site_xmat[site].reshape(3, 3).T @ (d.xpos[obj] - d.site_xpos[site])

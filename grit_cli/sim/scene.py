@@ -35,8 +35,13 @@ _REDUCE_NETFORCE = 3
 class PhysicsConfig:
     """Physics and contact settings of the scene."""
 
-    timestep: float = positive(0.005)
-    """Physics step in seconds; the wrist weld's 10 ms time constant needs <= 5 ms."""
+    timestep: float = positive(0.01)
+    """Physics step in seconds (5 substeps of the 20 Hz control). Default 10 ms by measurement (the paper
+    gives none): against 5 ms, the 30-type benchmark ran 1.5x the env steps in its 40 minutes and reached
+    16.4 % against 9.1 %, both finger groups above 5 % (learnability rows B10 and B8, BENCHMARKS.md); the
+    scripted grip holds as much (`grit bench grip`: 33 % of trials against 31 %) and no world failed. The
+    cost: MuJoCo raises a time constant to 2 timesteps, so the wrist weld tracks with 20 ms (lag about
+    4 mm at 0.1 m/s, 2 mm at 5 ms), and contacts (solref 0.02) sit at that limit."""
     integrator: Literal["euler", "implicitfast"] = "implicitfast"
     """implicitfast: stable with the position actuators' damping at this step size."""
     cone: Literal["pyramidal", "elliptic"] = "elliptic"
