@@ -146,7 +146,8 @@ def _track(hand, spec, seconds=2.0, speed=1.0, settle=0.0, setup=None, ctrl=None
     return max(err_p) * 1e3, np.degrees(max(err_r)), m, d
 
 
-# Menagerie's own timestep, 5 ms, and the environment's (grit_cli/sim/scene.py): 10 ms, implicitfast.
+# Menagerie's own timestep (2 ms), the earlier default (5 ms) and the environment's (grit_cli/sim/scene.py):
+# 10 ms, implicitfast.
 TIMESTEPS = pytest.mark.parametrize("timestep", [0.002, 0.005, 0.01])
 
 
