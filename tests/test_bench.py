@@ -19,8 +19,7 @@ def test_bench_env_reports_env_and_bare_physics_and_writes_a_profile(tiny_ycb_se
     assert r.returncode == 0, r.stderr
     rows = json.loads(out.read_text())
     assert [row["num_envs"] for row in rows] == [2, 3]
-    task = TaskConfig()
-    nsub = round(task.episode.control_dt / task.physics.timestep)  # 5 at the defaults
+    nsub = TaskConfig().nsubsteps  # 5 at the defaults
     for row in rows:
         assert row["backend"] == "cpu" and row["nsubsteps"] == nsub and row["failed_worlds"] == 0
         assert row["env_physics_steps_per_s"] == pytest.approx(nsub * row["env_steps_per_s"])

@@ -128,7 +128,7 @@ def run_grip_bench(opts: GripBenchOptions) -> list[dict]:
     scene = build_scene(hand, objects, task.physics)
     m, idx = scene.master, scene.index
     ep, ac = task.episode, task.action
-    nsub = round(ep.control_dt / task.physics.timestep)
+    nsub = task.nsubsteps
     limits = torch.as_tensor(hand.q_limits(m), dtype=torch.float64)
     q_open = open_pose(limits)
     table = template_table(hand, m, templates, "cpu")

@@ -298,3 +298,8 @@ class TaskConfig:
     reward: RewardConfig = dataclasses.field(default_factory=RewardConfig)
     max_qvel: float = positive(200.0)
     """A world whose velocities exceed this (or turn NaN) has exploded: it is reset and counted."""
+
+    @property
+    def nsubsteps(self) -> int:
+        """Physics steps per control step (GraspEnv checks that control_dt is a whole multiple)."""
+        return round(self.episode.control_dt / self.physics.timestep)

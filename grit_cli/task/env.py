@@ -121,7 +121,7 @@ class GraspEnv:
         self.objects = list(objects)
         self.scene = cached_scene(hand, self.objects, self.cfg.physics)
         ep = self.cfg.episode
-        nsub = round(ep.control_dt / self.cfg.physics.timestep)
+        nsub = self.cfg.nsubsteps
         if abs(nsub * self.cfg.physics.timestep - ep.control_dt) > 1e-9 or nsub < 1:
             raise ValueError("episode.control_dt must be a multiple of physics.timestep")
         self.sim = make_backend(self.scene, backend, num_envs, nsub, device)
