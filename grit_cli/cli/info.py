@@ -56,8 +56,8 @@ def _folder(folder: Path) -> dict[str, object]:
 
 def warp_kernel_cache() -> dict[str, object]:
     """Where warp keeps its compiled kernels (WARP_CACHE_PATH or GRIT_CACHE moves it) and how much it
-    holds: ship this folder with a cluster job (`grit warmup` fills it), and its first step skips the
-    kernel compile."""
+    holds: ship this folder with a cluster job (`grit train-teacher ... --warmup-only` fills it), and its
+    first step skips the kernel compile."""
     try:
         from grit_cli.sim import warp_runtime
 
