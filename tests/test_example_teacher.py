@@ -1,8 +1,9 @@
-"""The committed example teacher (docs/examples/teacher_cpu_ycb6_2types) still grasps and lifts.
+"""The committed example teachers still grasp and lift.
 
-It was trained by this code (BENCHMARKS.md, train-teacher "CPU run 3"): a change to the observation,
-the physics or the task that breaks it fails here. Keep such a change compatible, or retrain the
-example (the command is in its README) and commit the new one.
+docs/examples/teacher_cpu_ycb6_2types (BENCHMARKS.md, train-teacher "CPU run 3": 2 power types) and
+docs/examples/teacher_cpu_ycb6_all30 (BENCHMARKS.md, issue 17, "B10 continued": all 30 types) were trained
+by this code: a change to the observation, the physics or the task that breaks them fails here. Keep such a
+change compatible, or retrain the example (the commands are in its README) and commit the new one.
 """
 
 from __future__ import annotations
@@ -15,6 +16,13 @@ import pytest
 from conftest import ROOT, build_ycb_set, run_grit
 
 EXAMPLE = ROOT / "docs" / "examples" / "teacher_cpu_ycb6_2types"
+EXAMPLE_ALL30 = ROOT / "docs" / "examples" / "teacher_cpu_ycb6_all30"
+
+
+@pytest.fixture(scope="module")
+def mug(tmp_path_factory, ycb_dir) -> Path:
+    """The mug: one of the 30-type example's training objects, the one it lifts most often."""
+    return build_ycb_set(tmp_path_factory.mktemp("objects") / "mug", ycb_dir, ("025_mug",))
 
 
 @pytest.fixture(scope="module")
@@ -39,14 +47,37 @@ def test_the_example_teacher_lifts_the_brick(brick: Path, menagerie_root: Path, 
     assert s["precision"] > 0.8  # the lifts use the template's links
 
 
-def test_the_example_holds_the_policy_only_and_says_so_on_resume(menagerie_root: Path, tmp_path: Path):
+def test_the_30_type_example_lifts_the_mug_with_both_groups(mug: Path, menagerie_root: Path, tmp_path: Path):
+    r = run_grit(
+        "eval", str(EXAMPLE_ALL30), "--objects", str(mug), "--taxonomy", "all", "--set", "protocol.trials=1",
+        "--device", "cpu", "--backend", "cpu", "--num-envs", "240", "--out", str(tmp_path / "eval"), "--json",
+        "--quiet", cwd=ROOT, env={"MENAGERIE_ROOT": str(menagerie_root)},
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr[-2000:]
+    s = json.loads(r.stdout)
+    assert s["trials"] == 240  # 30 types x 8 approach directions x 1 trial
+    groups = s["finger_groups"]
+    # measured on this build of the mug (2026-12-21, AMD EPYC): 47.5 % (2-3 39.6 % of 96, 4-5 52.8 % of
+    # 144), 29 of the 30 types lifting it at least once (not ventral). The bounds sit about 3 binomial
+    # standard errors below, since another CPU rounds contacts differently.
+    assert s["success"] >= 0.38, s["success"]
+    assert groups["2-3"]["success"] >= 0.25 and groups["4-5"]["success"] >= 0.40, groups
+    lifting = [t for t, v in s["by_taxonomy"].items() if v["success"] > 0]
+    assert len(lifting) >= 25, sorted(set(s["by_taxonomy"]) - set(lifting))
+    assert s["failed"] == 0
+
+
+@pytest.mark.parametrize("example", [EXAMPLE, EXAMPLE_ALL30], ids=lambda p: p.name)
+def test_examples_hold_the_policy_only_and_say_so_on_resume(
+    example: Path, menagerie_root: Path, tmp_path: Path
+):
     run = tmp_path / "teacher"
-    shutil.copytree(EXAMPLE, run)
+    shutil.copytree(example, run)
     r = run_grit("train-teacher", "--resume", str(run), "--iterations", "1", "--device", "cpu", cwd=ROOT,
                  env={"MENAGERIE_ROOT": str(menagerie_root)})  # fmt: skip
     assert r.returncode == 2 and "policy only" in r.stderr and "Traceback" not in r.stderr, r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
-    assert sorted(p.name for p in run.iterdir()) == sorted(p.name for p in EXAMPLE.iterdir())
+    assert sorted(p.name for p in run.iterdir()) == sorted(p.name for p in example.iterdir())
 
 
 def test_the_example_teachers_lift_squeezes_the_brick_between_its_pads(brick: Path, menagerie_root: Path):
