@@ -128,6 +128,35 @@ def test_each_world_shows_its_own_object_at_rest(hand, objects, scene):
     assert not b.failed().any()
 
 
+def _contact_set(m, d) -> list[tuple[str, int, float]]:
+    """Each contact as (hand geom name or body, the object geom's slot in its body, distance in mm)."""
+    body = m.body(OBJECT_BODY).id
+    first = int(np.flatnonzero(m.geom_bodyid == body)[0])
+    out = []
+    for c in d.contact[: d.ncon]:
+        g = sorted((int(c.geom1), int(c.geom2)), key=lambda x: m.geom_bodyid[x] == body)
+        if m.geom_bodyid[g[1]] != body:
+            continue
+        other = m.geom(g[0]).name or m.body(m.geom_bodyid[g[0]]).name
+        out.append((other, g[1] - first, round(float(c.dist) * 1e3, 2)))
+    return sorted(out)
+
+
+def test_an_object_collides_the_same_in_a_set_as_alone(hand, objects, scene):
+    """Every object of a multi-object scene, pressed into the closed fingers, makes the contacts of a scene
+    built for it alone: C MuJoCo's midphase used the master object's bounding-volume tree for every
+    object (the per-object fields cannot rewrite it), so the mug of a 6-object set grasped differently."""
+    for i, obj in enumerate(objects):
+        m, d = _grasping_data(hand, scene, i)
+        alone = build_scene(hand, [obj])
+        m1 = object_model(alone.master, alone.fields, 0)
+        d1 = mujoco.MjData(m1)
+        d1.qpos[:] = d.qpos
+        mujoco.mj_forward(m1, d1)
+        assert d.ncon > 10, obj.name
+        assert _contact_set(m, d) == _contact_set(m1, d1), obj.name
+
+
 @pytest.mark.slow
 def test_cpu_and_warp_backends_agree(hand, objects):
     """The same short rollout, fingers closing on an object, on mujoco.batch and MuJoCo Warp (CPU)."""

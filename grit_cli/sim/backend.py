@@ -80,6 +80,12 @@ def object_model(master: mujoco.MjModel, fields: dict[str, np.ndarray], i: int) 
         if name == "geom_dataid":
             row = np.where(row < 0, master.geom_dataid, row)  # absent: keep a valid mesh, masks are zero
         getattr(m, name)[...] = row
+    # The compiler's bounding-volume tree of the object body (body_bvhnum, bvh_aabb) describes the master's
+    # object, not object i, and no field row can rewrite it: C MuJoCo's midphase would cull object i's
+    # contacts against the wrong boxes (the mug of a 6-object set then moved 0.3 rad away from the mug alone
+    # within 10 control steps). Without the midphase, pairs are culled by geom_rbound / geom_aabb, which are
+    # rows of object i.
+    m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_MIDPHASE
     return m
 
 
