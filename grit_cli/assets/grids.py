@@ -15,12 +15,15 @@ margin, that only happens for points more than 10 cm from the object's bounding 
 from __future__ import annotations
 
 import dataclasses
+from typing import TYPE_CHECKING
 
 import numpy as np
-import trimesh
 
 from grit_cli.assets.meshquery import MeshQuery
 from grit_cli.assets.options import GridOptions
+
+if TYPE_CHECKING:  # the builders take meshes; loading a built set (a training job) needs no trimesh
+    import trimesh
 
 
 @dataclasses.dataclass
@@ -86,6 +89,8 @@ def build_grid(surface: trimesh.Trimesh, opts: GridOptions) -> Grid:
 
 def sample_surface(surface: trimesh.Trimesh, n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """`n` well-spread surface points with outward normals: farthest-point subset of 8n samples."""
+    import trimesh
+
     from grit_cli.pointcloud import farthest_points
 
     pts, face = trimesh.sample.sample_surface(surface, 8 * n, seed=seed)
