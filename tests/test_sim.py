@@ -157,6 +157,42 @@ def test_an_object_collides_the_same_in_a_set_as_alone(hand, objects, scene):
         assert _contact_set(m, d) == _contact_set(m1, d1), obj.name
 
 
+def _warp_contact_pairs(m: mujoco.MjModel, d, world: int) -> set[tuple[str, int]]:
+    """(hand geom name or body, object geom slot) of each contact of MuJoCo Warp world `world`."""
+    n = int(d.nacon.numpy()[0])
+    geom, wid = d.contact.geom.numpy()[:n], d.contact.worldid.numpy()[:n]
+    body = m.body(OBJECT_BODY).id
+    first = int(np.flatnonzero(m.geom_bodyid == body)[0])
+    out = set()
+    for g in geom[wid == world]:
+        g = sorted((int(g[0]), int(g[1])), key=lambda x: m.geom_bodyid[x] == body)
+        if m.geom_bodyid[g[1]] == body:
+            out.add((m.geom(g[0]).name or m.body(m.geom_bodyid[g[0]]).name, g[1] - first))
+    return out
+
+
+@pytest.mark.slow
+def test_warp_collides_every_hull_of_every_object_in_a_set(hand, objects):
+    """MuJoCo Warp fixes its collision pairs from one model's masks: the master, which shows the first object
+    (here the Rubik's cube, 9 hulls), must not switch off the soup can's hulls 9-15 in the can's worlds."""
+    from grit_cli.sim.warp import WarpBackend
+
+    objects = sorted(objects, key=lambda o: len(o.hulls))
+    assert len(objects[1].hulls) > len(objects[0].hulls)
+    scene = build_scene(hand, objects)
+    data = [_grasping_data(hand, scene, i) for i in range(len(objects))]
+    # the can pressed into the fingers makes about 150 contacts: more than the pool of 2 worlds at 96 each
+    b = WarpBackend(scene.master, scene.fields, nworld=len(objects), nsubsteps=1, device="cpu", nconmax=256,
+                    graph=False)  # fmt: skip
+    b.set("qpos", torch.tensor(np.stack([d.qpos for _, d in data]), dtype=torch.float32))
+    b.forward()
+    for i, (m, d) in enumerate(data):
+        expected = {(other, slot) for other, slot, _ in _contact_set(m, d)}
+        if i > 0:  # the can touches the fingers with hulls the cube does not have
+            assert max(slot for _, slot in expected) >= len(objects[0].hulls), objects[i].name
+        assert _warp_contact_pairs(scene.master, b.d, i) == expected, objects[i].name
+
+
 @pytest.mark.slow
 def test_cpu_and_warp_backends_agree(hand, objects):
     """The same short rollout, fingers closing on an object, on mujoco.batch and MuJoCo Warp (CPU)."""

@@ -41,9 +41,10 @@ PER_OBJECT_FIELDS = (
     "geom_rgba", "body_pos", "body_quat", "body_ipos", "body_iquat", "body_mass", "body_subtreemass",
     "body_inertia", "body_invweight0", "dof_invweight0",
 )  # fmt: skip
-# Fields only C MuJoCo reads: collision masks (a switched-off object geom, for an object with fewer
-# hulls than the most, keeps a valid mesh and zero masks there, while MuJoCo Warp reads geom_dataid -1)
-# and the frame shortcuts mj_kinematics takes (a recentred hull mesh is not in its body's frame).
+# Fields only C MuJoCo reads per object: collision masks (a switched-off object geom, for an object with
+# fewer hulls than the most, keeps a valid mesh and zero masks there; MuJoCo Warp, which fixes its pairs
+# from one model's masks, gets their union and skips the geom by geom_dataid -1) and the frame shortcuts
+# mj_kinematics takes (a recentred hull mesh is not in its body's frame).
 CPU_ONLY_FIELDS = ("geom_contype", "geom_conaffinity", "geom_sameframe", "body_sameframe", "body_simple")
 
 

@@ -4,7 +4,9 @@ The per-object models compiled by the scene share one layout; the fields in whic
 (which hull meshes the object geoms show, their frames and bounds, the object's mass and
 inertia, and what the solver derives from those) become per-object batched model fields
 (`put_model(..., batch_sizes=...)`): world w reads row w % nobject. A mesh geom with
-geom_dataid -1 is absent from that world (an object with fewer hulls than the most).
+geom_dataid -1 is absent from that world (an object with fewer hulls than the most). Which geom pairs
+may collide at all MuJoCo Warp fixes once, for every world, from the collision masks of the model it is
+given, so that model switches on every hull geom some object uses (`collision_master`).
 An env step (the `nsubsteps` physics steps and the kinematics after them) is captured once as a
 graph (a CUDA graph on a GPU; warp 1.19 also captures on its CPU device, about 2x faster there
 than launching kernel by kernel) and replayed; every tensor handed out is a zero-copy torch view of
@@ -14,6 +16,7 @@ the warp arrays, updated in place, so no step synchronizes the host.
 from __future__ import annotations
 
 import contextlib
+import copy
 import os
 import warnings
 
@@ -22,6 +25,19 @@ import numpy as np
 import torch
 
 from grit_cli.sim.backend import PER_OBJECT_FIELDS, READ_FIELDS, WRITE_FIELDS, Backend
+
+
+def collision_master(master: mujoco.MjModel, fields: dict[str, np.ndarray]) -> mujoco.MjModel:
+    """`master` with each geom's collision masks the union over the objects' rows.
+
+    The master shows the set's first object: the hull geoms it does not use have zero masks, and put_model
+    would drop their pairs in every world (a 6-object set's mug then lost the contacts of its hulls 16-23,
+    which the first object, the soup can, lacks).
+    """
+    m = copy.copy(master)
+    for name in ("geom_contype", "geom_conaffinity"):
+        getattr(m, name)[...] = np.bitwise_or.reduce(fields[name], axis=0)
+    return m
 
 
 class WarpBackend(Backend):
@@ -52,6 +68,7 @@ class WarpBackend(Backend):
             torch.device("cuda", self.wp_device.ordinal) if self.wp_device.is_cuda else torch.device("cpu")
         )
         batched = {k: v for k, v in fields.items() if k in PER_OBJECT_FIELDS}
+        master = collision_master(master, fields)
         with wp.ScopedDevice(self.wp_device):
             self.m = mjw.put_model(master, batch_sizes={k: v.shape[0] for k, v in batched.items()})
             for k, v in batched.items():
