@@ -406,6 +406,10 @@ def test_warp_backend_through_train_and_eval_on_the_cpu_device(object_set: Path,
     warm = json.loads(w.stdout)
     assert not (tmp_path / "runs" / "warp").exists()  # nothing of a run is written
     assert warm["backend"] == "warp" and Path(warm["scene_cache"]).is_file()
+    # where the cold start went, phase by phase, logged as each ends
+    phases = ("env_build_s", "first_step_s", "steps_and_reset_s", "rays_s")
+    assert all(warm[k] > 0 for k in phases) and sum(warm[k] for k in phases) == pytest.approx(warm["seconds"])
+    assert "warm-up: environment built" in w.stderr and "warm-up: first env step" in w.stderr
     kernels = Path(warm["kernel_cache"])
     compiled = sorted(p for p in kernels.rglob("*") if p.is_file())
     assert len(compiled) == warm["kernel_cache_files"] > 0

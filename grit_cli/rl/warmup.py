@@ -41,19 +41,35 @@ def warm_up(plan) -> dict[str, Any]:
     console.log(f"warm-up: {plan.backend} on {plan.device}, {len(inputs.objects)} objects, "
                 f"{len(inputs.templates)} grasp types, {plan.per_rank} worlds")  # fmt: skip
     t0 = time.perf_counter()
+    phases: dict[str, float] = {}
+
+    def phase(name: str, what: str) -> None:  # logged as each ends: a cold start that runs long says where
+        phases[name] = time.perf_counter() - t0 - sum(phases.values())
+        console.log(f"warm-up: {what} in {phases[name]:.1f} s")
+
+    def sync() -> None:
+        if env.device.type == "cuda":
+            torch.cuda.synchronize(env.device)
+
     env = GraspEnv(inputs.hand, inputs.templates, inputs.objects, cfg.task, num_envs=plan.per_rank,
                    backend=plan.backend, device=plan.device, seed=0)  # fmt: skip
-    t_env = time.perf_counter() - t0
+    sync()
+    phase("env_build_s", "environment built (scene, backend, the forward kernels)")
     gen = torch.Generator(device=env.device).manual_seed(0)
     actions = torch.empty(env.num_envs, env.num_actions, device=env.device)
-    for _ in range(3):
+    env.step(actions.uniform_(-1, 1, generator=gen))
+    sync()
+    phase("first_step_s", "first env step (the step kernels, graph capture)")
+    for _ in range(2):
         env.step(actions.uniform_(-1, 1, generator=gen))
     env.reset(torch.ones(env.num_envs, dtype=torch.bool, device=env.device))
     env.step(actions.uniform_(-1, 1, generator=gen))
+    sync()
+    phase("steps_and_reset_s", "more steps and a reset of every world")
     origin = env.sim.get("site_xpos")[:, :1].contiguous()  # any points and directions compile the kernels
     env.sim.rays(origin, torch.nn.functional.normalize(torch.ones_like(origin), dim=-1))
-    if env.device.type == "cuda":
-        torch.cuda.synchronize(env.device)
+    sync()
+    phase("rays_s", "ray casts (the student's depth camera)")
     seconds = time.perf_counter() - t0
     after = _size(kernels)
     scene = cache_file(scene_key(inputs.hand, inputs.objects, cfg.task.physics))
@@ -62,7 +78,7 @@ def warm_up(plan) -> dict[str, Any]:
         "device": plan.device,
         "num_envs": plan.per_rank,
         "seconds": seconds,
-        "env_build_s": t_env,
+        **phases,
         "scene_cache": str(scene) if scene.is_file() else None,
         "scene_cache_bytes": scene.stat().st_size if scene.is_file() else 0,
         "kernel_cache": str(kernels) if kernels else None,

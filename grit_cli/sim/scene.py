@@ -65,12 +65,14 @@ class PhysicsConfig:
     njmax: int = positive(600)
     """Constraint rows per world for the warp backend: same run, mean 97, p99 251, max 316 (elliptic
     cones: condim 4 object contacts take 4 rows each, plus joint limits and the wrist weld)."""
-    finger_kp_scale: float = positive(4.0)
+    finger_kp_scale: float = positive(8.0)
     """Multiplies the position gain kp of every finger actuator (the hand description's, Menagerie's for
     the Shadow Hand: kp 0.4-1.5); force ranges stay the hand's. With joint targets q + joint_scale * a,
-    the most torque a finger can press with is kp * joint_scale, so this sets the grip. Default 4: in
-    `grit bench grip` (BENCHMARKS.md) every power template then holds 1.13 kg and every 2-3 finger one
-    0.3 kg, with forces at (never past) the force ranges; at 1 some power templates hold only 0.3 kg."""
+    the most torque a finger can press with is kp * joint_scale, so this sets the grip. Default 8 by
+    measurement (the paper gives none): on the 30-type benchmark with correct contacts, 12.0 % against
+    4's 6.7 %, both finger groups above 11 % (rows B13 and B12, BENCHMARKS.md), and the scripted grasp
+    lifts 12.6 % against 10.1 % (its 2-3 finger types 14.2 % against 7.8 %). In `grit bench grip` (measured
+    before the midphase fix) every power template held 1.13 kg at 4, some only 0.3 kg at 1 (Menagerie's)."""
 
 
 @dataclasses.dataclass
