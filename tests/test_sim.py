@@ -248,7 +248,9 @@ def test_cpu_and_warp_backends_agree_while_the_fingers_close_on_the_object(hand,
     from grit_cli.task.protocol import TrialStart
 
     cube = [o for o in objects if o.name == "077_rubiks_cube"]
-    cfg = TaskConfig(episode=EpisodeConfig(early_stop=False), physics=PhysicsConfig(timestep=timestep))
+    # the gains the tolerances below were measured with (x8, the default since B13, presses harder)
+    physics = PhysicsConfig(timestep=timestep, finger_kp_scale=4.0)
+    cfg = TaskConfig(episode=EpisodeConfig(early_stop=False), physics=physics)
     n = 8
     envs = [
         GraspEnv(

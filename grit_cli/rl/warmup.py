@@ -70,7 +70,7 @@ def warm_up(plan) -> dict[str, Any]:
     env.sim.rays(origin, torch.nn.functional.normalize(torch.ones_like(origin), dim=-1))
     sync()
     phase("rays_s", "ray casts (the student's depth camera)")
-    seconds = time.perf_counter() - t0
+    seconds = sum(phases.values())  # the phases tile the warm-up: the last ends when the rays do
     after = _size(kernels)
     scene = cache_file(scene_key(inputs.hand, inputs.objects, cfg.task.physics))
     return {
