@@ -36,7 +36,8 @@ def test_finger_gain_scale_multiplies_kp_and_keeps_the_force_range(tiny_ycb_set,
 
     from grit_cli.assets.objectset import load_object_set
     from grit_cli.hands import load_hand
-    from grit_cli.sim.scene import PhysicsConfig, build_scene
+    from grit_cli.sim.config import PhysicsConfig
+    from grit_cli.sim.scene import build_scene
 
     hand = load_hand("shadow_hand")
     objects = list(load_object_set(tiny_ycb_set))[:1]

@@ -17,6 +17,18 @@ def test_help_lists_subcommands():
         assert s in r.stdout
 
 
+def test_the_command_line_loads_without_the_heavy_libraries():
+    """Every `grit` call loads all subcommands' options; help, usage errors and the checks before any work
+    stay fast when none of them imports torch, MuJoCo or scipy (the configs live in torch-free modules)."""
+    import subprocess
+    import sys
+
+    heavy = "{'torch', 'mujoco', 'scipy', 'warp'}"
+    code = f"import sys, grit_cli.cli.main; print(sorted({heavy} & set(sys.modules)))"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert r.stdout.strip() == "[]"
+
+
 def test_info_json(tmp_path):
     cache = tmp_path / "kernels"
     r = run_grit("info", "--json", env={"WARP_CACHE_PATH": str(cache)})

@@ -149,7 +149,7 @@ def test_signed_keys_take_negative_values_and_defaults_pass_their_own_checks():
     from grit_cli.eval.run import EvalConfig
     from grit_cli.rl.config import TeacherConfig, TrainTeacherOptions
     from grit_cli.rl.student_config import DistillConfig, DistillOptions
-    from grit_cli.task.protocol import ProtocolConfig
+    from grit_cli.task.config import ProtocolConfig
 
     assert resolve(ProtocolConfig, overrides=["object_yaw_deg=-30"]).object_yaw_deg == -30.0
     # world coordinates and angles may be negative; CoACD's hull bound takes -1 for "none"

@@ -21,7 +21,7 @@ from tensordict import TensorDict
 from grit_cli.artifacts import STUDENT, read_manifest, verify_outputs
 from grit_cli.rl.metrics import read_metrics
 from grit_cli.rl.student_config import DistillConfig
-from grit_cli.task.student import StudentObsConfig
+from grit_cli.task.config import StudentObsConfig
 
 TEMPLATES = ROOT / "taxonomies" / "shadow_hand"
 ONE_THREAD = {"OMP_NUM_THREADS": "1"}

@@ -14,8 +14,9 @@ import pytest
 import torch
 from conftest import ROOT
 
+from grit_cli.task.config import CameraConfig, StudentObsConfig
 from grit_cli.task.geometry import frame_from_axes, quat_apply, quat_apply_inverse
-from grit_cli.task.student import CameraConfig, StudentObsConfig, StudentObservation
+from grit_cli.task.student import StudentObservation
 
 EXACT = CameraConfig(noise_scale=0.0, dropout=0.0, outliers=0.0, calib_pos=0.0, calib_rot_deg=0.0)
 

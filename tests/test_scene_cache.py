@@ -11,7 +11,7 @@ import torch
 from grit_cli.assets.objectset import load_object_set
 from grit_cli.hands import load_hand
 from grit_cli.sim import scene_cache
-from grit_cli.sim.scene import PhysicsConfig
+from grit_cli.sim.config import PhysicsConfig
 from grit_cli.task.env import GraspEnv
 from grit_cli.taxonomy.templates import load_templates
 

@@ -200,7 +200,7 @@ def test_cpu_and_warp_backends_agree(hand, objects):
 
     import mujoco_warp  # noqa: F401  (a hard dependency: a missing one must fail)
 
-    from grit_cli.sim.scene import PhysicsConfig
+    from grit_cli.sim.config import PhysicsConfig
     from grit_cli.task.config import ActionConfig, ResetConfig, TaskConfig
     from grit_cli.task.env import GraspEnv
     from grit_cli.task.protocol import TrialStart
@@ -242,7 +242,7 @@ def test_cpu_and_warp_backends_agree_while_the_fingers_close_on_the_object(hand,
 
     import mujoco_warp  # noqa: F401  (a hard dependency: a missing one must fail)
 
-    from grit_cli.sim.scene import PhysicsConfig
+    from grit_cli.sim.config import PhysicsConfig
     from grit_cli.task.config import EpisodeConfig, TaskConfig
     from grit_cli.task.env import GraspEnv
     from grit_cli.task.protocol import TrialStart

@@ -4,7 +4,8 @@ taxonomy, the paper's metrics, its tables and figures, videos, shards and compar
 from grit_cli.eval.combine import run_compare, run_merge
 from grit_cli.eval.run import EvalConfig, EvalOptions, run_eval
 from grit_cli.eval.trials import Trials, read_trials
-from grit_cli.task.protocol import ProtocolConfig, run_protocol
+from grit_cli.task.config import ProtocolConfig
+from grit_cli.task.protocol import run_protocol
 
 __all__ = [
     "EvalConfig",

@@ -33,8 +33,8 @@ from grit_cli.eval import report
 from grit_cli.eval.policies import LoadedPolicy, label, load_eval_policy
 from grit_cli.eval.trials import Trials, write_trials
 from grit_cli.eval.video import Recorder, VideoConfig, check_rendering, render_frames, write_mp4
-from grit_cli.task.config import TaskConfig
-from grit_cli.task.protocol import ProtocolConfig, make_trials, parse_shard, run_protocol, shard, world_count
+from grit_cli.task.config import ProtocolConfig, TaskConfig
+from grit_cli.task.protocol import make_trials, parse_shard, run_protocol, shard, world_count
 
 MODES = ("all", "oracle")
 

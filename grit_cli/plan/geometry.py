@@ -10,14 +10,16 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy import ndimage
-from scipy.spatial import ConvexHull, QhullError, cKDTree
 
 from grit_cli import pointcloud
 from grit_cli.errors import GritError
 from grit_cli.plan.camera import Camera
+
+if TYPE_CHECKING:  # scipy loads in the functions that use it: `grit --help` and the CLI's checks stay fast
+    from scipy.spatial import cKDTree
 
 UP = np.array([0.0, 0.0, 1.0])
 MESH_SAMPLES = 3000
@@ -188,6 +190,8 @@ def from_points(
     ext, axes = np.asarray(ext, dtype=float)[order], axes[:, order]
     if np.linalg.det(axes) < 0:
         axes[:, 2] *= -1
+    from scipy.spatial import ConvexHull, QhullError, cKDTree
+
     tree = cKDTree(p)
     k = min(12, len(p) - 1)
     n = pointcloud.normals(p, k)
@@ -293,6 +297,8 @@ def segment_depth(
         above = valid & (np.hypot(gx, gy) < 0.01 + 0.02 * np.where(valid, depth, 0.0))
     # Regions of the image, not DBSCAN clusters in space: measured on the 30 YCB renders (BENCHMARKS.md),
     # DBSCAN split a curved banana whose middle lies within the table margin from its raised tip.
+    from scipy import ndimage
+
     labels, count = ndimage.label(above, structure=np.ones((3, 3)))
     if count == 0:
         raise GritError("found no object in the depth image (nothing stands above the table): check --depth")

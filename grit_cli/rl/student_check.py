@@ -14,7 +14,8 @@ import torch
 from grit_cli import console
 from grit_cli.config import to_dict
 from grit_cli.rl.student_policy import StudentPolicy
-from grit_cli.task.protocol import ProtocolConfig, make_trials, run_protocol
+from grit_cli.task.config import ProtocolConfig
+from grit_cli.task.protocol import make_trials, run_protocol
 
 
 def compare(env, observation, teacher, student_model, pc: ProtocolConfig) -> dict[str, Any]:

@@ -16,8 +16,7 @@ from typing import Literal
 
 from grit_cli.config import at_least, positive
 from grit_cli.rl.config import Activation, PPOConfig, RunConfig
-from grit_cli.task.protocol import ProtocolConfig
-from grit_cli.task.student import StudentObsConfig
+from grit_cli.task.config import ProtocolConfig, StudentObsConfig
 
 
 @dataclasses.dataclass(frozen=True)

@@ -27,8 +27,8 @@ from grit_cli.rl.student_algorithm import ContactStats
 from grit_cli.rl.student_config import DistillConfig
 from grit_cli.rl.student_model import StudentModel
 from grit_cli.rl.student_run import open_student_run
-from grit_cli.task.config import TaskConfig
-from grit_cli.task.student import StudentObsConfig, StudentObservation, contact_targets
+from grit_cli.task.config import StudentObsConfig, TaskConfig
+from grit_cli.task.student import StudentObservation, contact_targets
 
 
 @dataclasses.dataclass(frozen=True)

@@ -13,15 +13,14 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
-from typing import Literal
 
 import mujoco
 import numpy as np
 
-from grit_cli.config import positive
 from grit_cli.hands.description import HandDescription
 from grit_cli.hands.names import ROOT_JOINT, WRIST_SITE, WRIST_TARGET
 from grit_cli.sim.backend import per_object_fields
+from grit_cli.sim.config import PhysicsConfig
 
 OBJECT_BODY = "object"
 OBJECT_JOINT = "object_root"
@@ -29,50 +28,6 @@ TABLE_GEOM = "table"
 # contact sensor data: found (number of contacts) and the net force (3): 4 values per sensor
 _CONTACT_DATA = 1 | 2  # mjCONDATA_FOUND | mjCONDATA_FORCE
 _REDUCE_NETFORCE = 3
-
-
-@dataclasses.dataclass(frozen=True)
-class PhysicsConfig:
-    """Physics and contact settings of the scene."""
-
-    timestep: float = positive(0.01)
-    """Physics step in seconds (5 substeps of the 20 Hz control). Default 10 ms by measurement (the paper
-    gives none): against 5 ms, the 30-type benchmark ran 1.5x the env steps in its 40 minutes and reached
-    16.4 % against 9.1 %, both finger groups above 5 % (learnability rows B10 and B8, BENCHMARKS.md); the
-    scripted grip holds as much (`grit bench grip`: 33 % of trials against 31 %) and no world failed. The
-    cost: MuJoCo raises a time constant to 2 timesteps, so the wrist weld tracks with 20 ms (lag about
-    4 mm at 0.1 m/s, 2 mm at 5 ms), and contacts (solref 0.02) sit at that limit."""
-    integrator: Literal["euler", "implicitfast"] = "implicitfast"
-    """implicitfast: stable with the position actuators' damping at this step size."""
-    cone: Literal["pyramidal", "elliptic"] = "elliptic"
-    """Elliptic friction cones: no pyramid-facet anisotropy in pinch grasps."""
-    impratio: float = positive(1.0)
-    """Friction-to-normal impedance ratio. Measured with random actions on YCB objects (32 worlds x 260
-    steps, CPU backend): impratio 10 blew up 2.5 worlds per 1000 steps (light objects spun up between the
-    fingers and the table), impratio 1 none (pyramidal cones with impratio 1: none either)."""
-    solver_iterations: int = positive(20)
-    """Newton solver cap. Measured on the warp backend (CPU device, YCB objects, random actions): mean 4.6,
-    p99 9, max 14 iterations to MuJoCo's tolerance, so 20 rarely binds."""
-    ls_iterations: int = positive(10)
-    object_condim: int = positive(4)
-    """Object contacts with torsional friction, so a two-finger pinch resists spinning about its axis."""
-    object_friction: tuple[float, float, float] = (1.0, 0.01, 0.0001)
-    table_friction: tuple[float, float, float] = (0.8, 0.005, 0.0001)
-    nconmax: int = positive(96)
-    """Contacts per world for the warp backend (overflow is detected and the world reset). Measured
-    with the example teacher grasping the 6 YCB objects of docs/examples (36 worlds x 260 steps, C
-    MuJoCo): mean 17, p99 55, max 73 contacts per world."""
-    njmax: int = positive(600)
-    """Constraint rows per world for the warp backend: same run, mean 97, p99 251, max 316 (elliptic
-    cones: condim 4 object contacts take 4 rows each, plus joint limits and the wrist weld)."""
-    finger_kp_scale: float = positive(8.0)
-    """Multiplies the position gain kp of every finger actuator (the hand description's, Menagerie's for
-    the Shadow Hand: kp 0.4-1.5); force ranges stay the hand's. With joint targets q + joint_scale * a,
-    the most torque a finger can press with is kp * joint_scale, so this sets the grip. Default 8 by
-    measurement (the paper gives none): on the 30-type benchmark with correct contacts, 12.0 % against
-    4's 6.7 %, both finger groups above 11 % (rows B13 and B12, BENCHMARKS.md), and the scripted grasp
-    lifts 12.6 % against 10.1 % (its 2-3 finger types 14.2 % against 7.8 %). In `grit bench grip` (measured
-    before the midphase fix) every power template held 1.13 kg at 4, some only 0.3 kg at 1 (Menagerie's)."""
 
 
 @dataclasses.dataclass

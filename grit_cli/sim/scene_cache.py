@@ -29,7 +29,8 @@ from grit_cli.artifacts import atomic_path, sha256_file, sha256_json
 from grit_cli.hands.description import HandDescription
 from grit_cli.sim import backend as _backend_module
 from grit_cli.sim import scene as _scene_module
-from grit_cli.sim.scene import PhysicsConfig, Scene, build_scene, scene_index
+from grit_cli.sim.config import PhysicsConfig
+from grit_cli.sim.scene import Scene, build_scene, scene_index
 
 SCHEMA = 1
 _MJB = "master.mjb"  # the name the binary model is read under (MuJoCo's in-memory file system)

@@ -9,8 +9,8 @@ from __future__ import annotations
 import dataclasses
 from typing import Literal, get_args
 
-from grit_cli.config import at_least, positive
-from grit_cli.sim.scene import PhysicsConfig
+from grit_cli.config import at_least, positive, signed
+from grit_cli.sim.config import PhysicsConfig
 
 RewardName = Literal["grit", "naive-sum", "rdg", "graspxl"]
 REWARDS: tuple[str, ...] = get_args(RewardName)
@@ -303,3 +303,82 @@ class TaskConfig:
     def nsubsteps(self) -> int:
         """Physics steps per control step (GraspEnv checks that control_dt is a whole multiple)."""
         return round(self.episode.control_dt / self.physics.timestep)
+
+
+@dataclasses.dataclass(frozen=True)
+class CameraConfig:
+    """The scene's depth camera and its imperfections; defaults model a RealSense-class sensor at 0.65 m."""
+
+    distance: float = positive(0.65)
+    """Nominal distance from the camera to the table centre (m)."""
+    azimuth_deg: float = signed(-45.0)
+    elevation_deg: float = 35.0
+    """Nominal viewing direction: azimuth about the table normal, elevation above the table plane."""
+    distance_range: float = 0.05
+    azimuth_range_deg: float = 20.0
+    elevation_range_deg: float = 10.0
+    look_at_range: float = 0.03
+    """Per-episode pose randomization: uniform +- these around the nominal pose and look-at point."""
+    fov_deg: float = positive(58.0)
+    """Full field of view of the sensor; points outside the cone are not seen."""
+    rays: int = positive(20)
+    """Rays per side of the pixel grid over the object's region of interest (a detector's crop)."""
+    roi_margin: float = positive(1.05)
+    """The crop covers the silhouette of the object's bounding sphere times this."""
+    min_range: float = positive(0.15)
+    max_range: float = positive(2.0)
+    """Depth range of the sensor (m)."""
+    depth_noise: tuple[float, float, float] = (0.0012, 0.0019, 0.4)
+    """Axial noise sigma(z) = a + b (z - z0)^2 (m), Nguyen et al. 2012's Kinect model: (a, b, z0)."""
+    noise_scale: float = 1.0
+    """Multiplies the axial and lateral noise (0: noise-free depth)."""
+    lateral_noise: float = 0.0015
+    """Lateral noise sigma per metre of range (rad): about a pixel of a 640-pixel, 58-degree sensor."""
+    dropout: float = 0.1
+    """Probability that a pixel returns no depth."""
+    outliers: float = 0.01
+    """Probability that a returned depth is off by up to outlier_range (mixed pixels, mask bleed)."""
+    outlier_range: float = 0.05
+    calib_pos: float = 0.003
+    calib_rot_deg: float = 0.5
+    """Per-episode extrinsic calibration error (sigma of the translation, m, and of the rotation)."""
+    update: Literal["every_step", "at_reset"] = "every_step"
+    """every_step: a new view each control step; at_reset: only the episode's first view (the paper's
+    limitation: the policy relies on the initial visual observation)."""
+    min_points: int = positive(8)
+    """With fewer visible object points than this, the previous cloud is kept (the hand hides the object)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class StudentObsConfig:
+    """The student's observation: partial point cloud features, proprioception, o_g and a history window."""
+
+    points: int = positive(200)
+    """n: points in the partial cloud (resampled from the visible hits)."""
+    history: int = positive(10)
+    """k: past steps of (q, qbar- - q, a-) the LSTM encoder reads."""
+    bps: bool = True
+    """Wrist-centred BPS distances to the partial cloud (the teacher's basis points)."""
+    camera: CameraConfig = dataclasses.field(default_factory=CameraConfig)
+
+
+@dataclasses.dataclass(frozen=True)
+class ProtocolConfig:
+    """How many trials, from where; what the environment randomizes is the run's task config."""
+
+    directions: int = positive(8)
+    """Approach directions around the object, 360/directions degrees apart (the paper: 8, 45 degrees)."""
+    trials: int = positive(30)
+    """Trials per direction, each from a randomized initial wrist position (the paper: 30)."""
+    elevation_deg: float = 30.0
+    """Approach elevation above the table plane, the same for every trial (degrees)."""
+    object_yaw_deg: float = signed(0.0)
+    """Object yaw about the table normal, the same for every trial: the object pose is fixed."""
+    seed: int = 0
+    """Seed of the random trial starts, keyed with each trial's index (shards start them as the whole run)."""
+    warmup_steps: int = 2
+    """Environment steps before the protocol starts (compilation, graph capture), discarded and untimed."""
+    max_envs_cpu: int = positive(32)
+    """Most worlds on the cpu backend when --num-envs is not given."""
+    max_envs_gpu: int = positive(16384)
+    """Most worlds on the warp backend when --num-envs is not given."""

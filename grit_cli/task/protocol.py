@@ -25,7 +25,7 @@ from typing import Any, Protocol
 import numpy as np
 import torch
 
-from grit_cli.config import positive, signed
+from grit_cli.task.config import ProtocolConfig
 from grit_cli.task.episode import TRIAL_KEYS
 
 
@@ -58,28 +58,6 @@ class TrialStart:
     key: torch.Tensor | None = None
     """Keys the random draws of the start (wrist offset, standoff, roll; long): a trial starts the same
     way whatever world, batch or shard runs it."""
-
-
-@dataclasses.dataclass(frozen=True)
-class ProtocolConfig:
-    """How many trials, from where; what the environment randomizes is the run's task config."""
-
-    directions: int = positive(8)
-    """Approach directions around the object, 360/directions degrees apart (the paper: 8, 45 degrees)."""
-    trials: int = positive(30)
-    """Trials per direction, each from a randomized initial wrist position (the paper: 30)."""
-    elevation_deg: float = 30.0
-    """Approach elevation above the table plane, the same for every trial (degrees)."""
-    object_yaw_deg: float = signed(0.0)
-    """Object yaw about the table normal, the same for every trial: the object pose is fixed."""
-    seed: int = 0
-    """Seed of the random trial starts, keyed with each trial's index (shards start them as the whole run)."""
-    warmup_steps: int = 2
-    """Environment steps before the protocol starts (compilation, graph capture), discarded and untimed."""
-    max_envs_cpu: int = positive(32)
-    """Most worlds on the cpu backend when --num-envs is not given."""
-    max_envs_gpu: int = positive(16384)
-    """Most worlds on the warp backend when --num-envs is not given."""
 
 
 def make_trials(taxonomies: Sequence[Sequence[int]], cfg: ProtocolConfig) -> dict[str, np.ndarray]:
