@@ -70,6 +70,29 @@ def ckpt(run: Path, it: int) -> dict:
 # ----------------------------------------------------------------------------- metrics (no physics)
 
 
+def test_success_at_equal_samples_weights_episodes(tmp_path: Path):
+    """The benchmark's equal-sample comparison (runs of different throughput): episode-weighted success over
+    the iterations that end in a window of env steps, per finger group too, and nan past a run's end."""
+    from grit_cli.rl.curve import success_at, success_at_table
+    from grit_cli.rl.metrics import MetricsTable
+
+    rows = [  # iteration i ends at 40 k (i + 1) env steps
+        {"iteration": i, "env_steps": 40e3 * (i + 1), "train/episodes": n, "train/success_rate": rate,
+         "group/2-3/episodes": n / 2, "group/2-3/success_rate": rate / 2}
+        for i, (n, rate) in enumerate([(10, 0.0), (30, 0.2), (10, 0.6), (0, math.nan), (20, 0.1)])
+    ]  # fmt: skip
+    run = tmp_path / "run"
+    run.mkdir()
+    MetricsTable(rows).write(run / "metrics.h5")
+    at_120k, at_200k, past = success_at(run, [120e3, 200e3, 240e3])  # windows (20, 120] k and (100, 200] k
+    assert at_120k["success_rate"] == pytest.approx((10 * 0.0 + 30 * 0.2 + 10 * 0.6) / 50)
+    assert at_120k["success_2-3"] == pytest.approx((5 * 0.0 + 15 * 0.1 + 5 * 0.3) / 25)
+    assert at_200k["success_rate"] == pytest.approx((10 * 0.6 + 20 * 0.1) / 30)  # the empty one adds 0
+    assert math.isnan(past["success_rate"]) and math.isnan(past["success_2-3"])
+    assert math.isnan(at_120k["success_4-5"])  # no episode of that group
+    assert success_at_table([run], [120e3]).splitlines()[2] == "| run | 24.0 (12.0 / -) |"
+
+
 def test_episode_stats_average_the_episodes_that_ended():
     stats = EpisodeStats(num_envs=2, device="cpu")
     zero = torch.tensor(0.0)

@@ -2,6 +2,7 @@
 
     python -m grit_cli.rl.curve runs/teacher_ycb_all_grit_s0 --out curve.png
     python -m grit_cli.rl.curve runs/a runs/b --table        # BENCHMARKS.md rows (last 50 iterations)
+    python -m grit_cli.rl.curve runs/a runs/b --at 0.5,1,1.5  # success at equal samples (M env steps)
 
 The figure: success rate and episode return against environment steps, then success, lift height,
 alpha_mimic, r_o and squeeze (the engaged links' opposing force when the lift starts) per finger group
@@ -125,6 +126,39 @@ def benchmark_row(run: Path, window: int = 50) -> dict[str, float]:
     return row
 
 
+def success_at(run: Path, at: list[float], width: float = 0.1e6) -> list[dict[str, float]]:
+    """Success at equal samples, so that runs of different throughput compare: for each env-step count in
+    `at`, the episode-weighted success over the iterations that end in the `width` steps before it,
+    overall and per finger group (nan where the run has not reached that count)."""
+    rows = MetricsTable.read(run).rows
+    steps = np.array([r["env_steps"] for r in rows])
+    out = []
+    for x in at:
+        sel = [r for r, s in zip(rows, steps, strict=True) if x - width < s <= x] if steps[-1] >= x else []
+        n = np.array([r.get("train/episodes", 0.0) for r in sel])
+        rate = np.array([r.get("train/success_rate", math.nan) for r in sel])
+        ok = np.isfinite(rate) & (n > 0)
+        mean = float((rate[ok] * n[ok]).sum() / n[ok].sum()) if ok.any() else math.nan
+        row = {"env_steps": x, "success_rate": mean}
+        groups = window_means(sel, "group", len(sel)) if sel else {}
+        for g in GROUPS:
+            row[f"success_{g}"] = groups.get(g, {}).get("success_rate", math.nan)
+        out.append(row)
+    return out
+
+
+def success_at_table(runs: list[Path], at: list[float]) -> str:
+    """Markdown: one row per run, one column per sample count, success (2-3 / 4-5) in each."""
+    pct = lambda x: "-" if not math.isfinite(x) else f"{100 * x:.1f}"  # noqa: E731
+    head = "| run | " + " | ".join(f"{x / 1e6:g} M steps" for x in at) + " |\n|---" + "|---:" * len(at) + "|"
+    lines = [head]
+    for run in runs:
+        cells = [f"{pct(r['success_rate'])} ({pct(r['success_2-3'])} / {pct(r['success_4-5'])})"
+                 for r in success_at(Path(run), at)]  # fmt: skip
+        lines.append(f"| {Path(run).name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def benchmark_table(runs: list[Path], window: int = 50) -> str:
     """Markdown rows of benchmark_row for each run."""
     head = ("| run | M steps | success | 2-3 | 4-5 | lift cm (2-3 / 4-5) | alpha_mimic (2-3 / 4-5) "
@@ -153,7 +187,11 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--window", type=int, default=10)
     p.add_argument("--title", default="")
     p.add_argument("--table", action="store_true", help="print the benchmark rows (last 50 iterations)")
+    p.add_argument("--at", default="", help="success at these M env steps (comma-separated; 0.1 M windows)")
     a = p.parse_args(argv)
+    if a.at:
+        print(success_at_table(a.runs, [float(x) * 1e6 for x in a.at.split(",")]))
+        return
     if a.table:
         print(benchmark_table(a.runs))
         return
