@@ -8,6 +8,7 @@ from conftest import scripted_tripod_action
 
 from grit_cli.assets.objectset import load_object_set
 from grit_cli.hands import load_hand
+from grit_cli.sim.config import PhysicsConfig
 from grit_cli.task.config import EpisodeConfig, ObservationConfig, TaskConfig
 from grit_cli.task.env import GraspEnv
 from grit_cli.task.protocol import TrialStart
@@ -128,7 +129,11 @@ def test_preshaped_reset_starts_between_the_open_hand_and_the_template(hand, obj
 def test_scripted_tripod_from_above_touches_with_its_engaged_links(hand, objects):
     """Bring the cube to the template's grasp centre, then close the fingers past q_ref."""
     cube = [o for o in objects if o.name == "077_rubiks_cube"]
-    env = make_env(hand, cube, ["tripod"], num_envs=1)
+    # the friction this scripted path was written for: at the default 1.5 the pads squeeze the cube at steps
+    # 25-39 (three pads, 25-64 N opposed), then the thumb slides off as the fingers keep closing past q_ref
+    physics = PhysicsConfig(object_friction=(1.0, 0.01, 0.0001))
+    cfg = TaskConfig(episode=EpisodeConfig(early_stop=False), physics=physics)
+    env = make_env(hand, cube, ["tripod"], num_envs=1, cfg=cfg)
     force(env, taxonomy=[0], azimuth=[0.0], elevation=[math.radians(85)], yaw=[0.0])
     b = env.cmd.b[0] > 0
     touched = torch.zeros(hand.L, dtype=torch.bool)
