@@ -36,9 +36,10 @@ class PhysicsConfig:
     object_friction: tuple[float, float, float] = (1.5, 0.01, 0.0001)
     """Sliding, torsional and rolling friction of the object's hulls (MuJoCo takes the larger of two geoms'
     values; the hand's are 1). Sliding 1.5 by measurement (the paper gives none): on the 30-type benchmark,
-    15.8 % against 1.0's 12.0 %, ahead from 1 M steps on (13.2 against 11.1 % at 1 M, 17.3 against 11.2 % at
-    1.4 M; rows B14 and B13, BENCHMARKS.md), and the scripted grasp lifts 12.5 % against 10.1 %. The grasp
-    keeps less close to the templates (MJE 0.27 against 0.17)."""
+    15.8 % and 11.7 % (seeds 0 and 1) against 1.0's 12.0 % (seed 0); at equal samples the two seeds average
+    12.4 % at 1 M steps and 15.3 % at 1.4 M against 11.1 and 11.2 % (rows B14, B14s1 and B13, BENCHMARKS.md),
+    and the scripted grasp lifts 12.5 % against 10.1 %. The grasp keeps less close to the templates (MJE
+    0.23-0.27 against 0.17)."""
     table_friction: tuple[float, float, float] = (0.8, 0.005, 0.0001)
     nconmax: int = positive(96)
     """Contacts per world for the warp backend (overflow is detected and the world reset). Measured
