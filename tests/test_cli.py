@@ -18,8 +18,8 @@ def test_help_lists_subcommands():
 
 
 def test_the_command_line_loads_without_the_heavy_libraries():
-    """Every `grit` call loads all subcommands' options; help, usage errors and the checks before any work
-    stay fast when none of them imports torch, MuJoCo or scipy (the configs live in torch-free modules)."""
+    """Every `grit` call loads all subcommands' options; help and usage errors stay fast when none of them
+    imports torch, MuJoCo or scipy (the configs live in torch-free modules)."""
     import subprocess
     import sys
 

@@ -18,7 +18,7 @@ from grit_cli import pointcloud
 from grit_cli.errors import GritError
 from grit_cli.plan.camera import Camera
 
-if TYPE_CHECKING:  # scipy loads in the functions that use it: `grit --help` and the CLI's checks stay fast
+if TYPE_CHECKING:  # scipy loads in the functions that use it, so loading the command line stays fast
     from scipy.spatial import cKDTree
 
 UP = np.array([0.0, 0.0, 1.0])

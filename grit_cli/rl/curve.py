@@ -131,10 +131,9 @@ def success_at(run: Path, at: list[float], width: float = 0.1e6) -> list[dict[st
     `at`, the episode-weighted success over the iterations that end in the `width` steps before it,
     overall and per finger group (nan where the run has not reached that count)."""
     rows = MetricsTable.read(run).rows
-    steps = np.array([r["env_steps"] for r in rows])
     out = []
     for x in at:
-        sel = [r for r, s in zip(rows, steps, strict=True) if x - width < s <= x] if steps[-1] >= x else []
+        sel = [r for r in rows if x - width < r["env_steps"] <= x] if rows[-1]["env_steps"] >= x else []
         n = np.array([r.get("train/episodes", 0.0) for r in sel])
         rate = np.array([r.get("train/success_rate", math.nan) for r in sel])
         ok = np.isfinite(rate) & (n > 0)
