@@ -1,6 +1,7 @@
 """The `grit` command's conventions: subcommands, exit codes, one-sentence errors, no tracebacks."""
 
 import json
+import os
 
 import pytest
 from conftest import run_grit
@@ -27,6 +28,24 @@ def test_the_command_line_loads_without_the_heavy_libraries():
     code = f"import sys, grit_cli.cli.main; print(sorted({heavy} & set(sys.modules)))"
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert r.stdout.strip() == "[]"
+
+
+def test_a_missing_object_set_fails_before_training_loads_torch(tmp_path):
+    """`grit train-teacher --objects <typo>` answers in about a second: the set is checked before the trainer
+    (torch, MuJoCo) is imported."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\nfrom grit_cli.cli.main import main\n"
+        "try:\n    main(['train-teacher', '--objects', 'no_such_set', '--device', 'cpu'])\n"
+        "except SystemExit as e:\n    print('exit', e.code)\n"
+        "print(sorted({'torch', 'mujoco', 'warp'} & set(sys.modules)))"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path,
+                       env={**os.environ, "GRIT_HOME": str(tmp_path)})  # fmt: skip
+    assert r.stdout.split("\n")[:2] == ["exit 2", "[]"], r.stdout + r.stderr
+    assert "no_such_set does not exist" in r.stderr and "Traceback" not in r.stderr
 
 
 def test_info_json(tmp_path):

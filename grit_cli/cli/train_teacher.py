@@ -131,9 +131,6 @@ def register(app: typer.Typer) -> None:
         num_steps_per_env, entropy_coef, ...), network.* (actor_hidden_dims, init_std, obs_clip,
         ...), run.* (save_interval, keep_checkpoints, ...), task.* (the environment: reward, obs, ...).
         """
-        from grit_cli.rl import distributed
-        from grit_cli.rl.teacher import run_train_teacher
-
         if reward is not None and reward not in REWARDS:
             raise GritError(f"unknown --reward '{reward}': use one of {', '.join(REWARDS)}")
         if obs is not None and obs not in OBSERVATIONS:
@@ -168,6 +165,13 @@ def register(app: typer.Typer) -> None:
         check_options(opts)
         if name:
             paths.check_name(name, "run")
+        if objects is not None and resume is None:  # a wrong set fails here, before torch loads (seconds)
+            from grit_cli.assets.objectset import load_object_set
+
+            load_object_set(objects)
+        from grit_cli.rl import distributed
+        from grit_cli.rl.teacher import run_train_teacher
+
         summary = run_train_teacher(opts)
         if not distributed.from_env().is_main:
             return
