@@ -30,15 +30,16 @@ def test_the_command_line_loads_without_the_heavy_libraries():
     assert r.stdout.strip() == "[]"
 
 
-def test_a_missing_object_set_fails_before_training_loads_torch(tmp_path):
-    """`grit train-teacher --objects <typo>` answers in about a second: the set is checked before the trainer
-    (torch, MuJoCo) is imported."""
+@pytest.mark.parametrize("stage", [["train-teacher", "--device", "cpu"], ["eval", "scripted:zero"]])
+def test_a_missing_object_set_fails_before_torch_loads(tmp_path, stage):
+    """`grit train-teacher|eval --objects <typo>` answers in about a second: the set is checked before the
+    trainer or the protocol (torch, MuJoCo) is imported."""
     import subprocess
     import sys
 
     code = (
         "import sys\nfrom grit_cli.cli.main import main\n"
-        "try:\n    main(['train-teacher', '--objects', 'no_such_set', '--device', 'cpu'])\n"
+        f"try:\n    main({stage!r} + ['--objects', 'no_such_set'])\n"
         "except SystemExit as e:\n    print('exit', e.code)\n"
         "print(sorted({'torch', 'mujoco', 'warp'} & set(sys.modules)))"
     )

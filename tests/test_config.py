@@ -146,7 +146,7 @@ def test_every_teacher_key_rejects_nonsense_numbers(override, message):
 
 def test_signed_keys_take_negative_values_and_defaults_pass_their_own_checks():
     from grit_cli.config import check_options
-    from grit_cli.eval.run import EvalConfig
+    from grit_cli.eval.config import EvalConfig
     from grit_cli.rl.config import TeacherConfig, TrainTeacherOptions
     from grit_cli.rl.student_config import DistillConfig, DistillOptions
     from grit_cli.task.config import ProtocolConfig

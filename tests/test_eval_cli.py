@@ -21,7 +21,7 @@ from grit_cli.eval import (
     run_eval,
     run_merge,
 )
-from grit_cli.eval.video import VideoConfig
+from grit_cli.eval.config import VideoConfig
 
 TEMPLATES = ROOT / "taxonomies" / "shadow_hand"
 SHORT = [

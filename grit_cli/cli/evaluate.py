@@ -142,7 +142,7 @@ def register(app: typer.Typer) -> None:
         plots/, success_table.json (for grit plan --success-table), report.md and videos/. Protocol keys
         go through --set, e.g. --set protocol.trials=10 --set protocol.elevation_deg=45.
         """
-        from grit_cli.eval.run import EvalConfig, EvalOptions
+        from grit_cli.eval.config import EvalConfig, EvalOptions
 
         paths = list(paths or [])
         if merge and compare:
@@ -187,6 +187,9 @@ def register(app: typer.Typer) -> None:
             config=cfg,
         )
         check_options(opts)
+        from grit_cli.assets.objectset import load_object_set
+
+        load_object_set(opts.objects)  # a wrong set fails here, before torch and MuJoCo load (seconds)
         from grit_cli.eval.run import run_eval
 
         s = run_eval(opts)

@@ -165,9 +165,12 @@ def register(app: typer.Typer) -> None:
         check_options(opts)
         if name:
             paths.check_name(name, "run")
-        if objects is not None and resume is None:  # a wrong set fails here, before torch loads (seconds)
+        if objects is not None and resume is None:  # a wrong config or set fails here, before torch loads
             from grit_cli.assets.objectset import load_object_set
+            from grit_cli.config import resolve
+            from grit_cli.rl.config import TeacherConfig
 
+            resolve(TeacherConfig, opts.config_file, opts.overrides)
             load_object_set(objects)
         from grit_cli.rl import distributed
         from grit_cli.rl.teacher import run_train_teacher

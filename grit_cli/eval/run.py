@@ -6,7 +6,6 @@ summary = run_eval(EvalOptions(run="runs/teacher", objects="ycb", taxonomy=("all
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import time
 from pathlib import Path
@@ -30,57 +29,14 @@ from grit_cli.artifacts import (
 from grit_cli.config import resolve, to_dict
 from grit_cli.errors import GritError
 from grit_cli.eval import report
+from grit_cli.eval.config import EvalOptions, VideoConfig
 from grit_cli.eval.policies import LoadedPolicy, label, load_eval_policy
 from grit_cli.eval.trials import Trials, write_trials
-from grit_cli.eval.video import Recorder, VideoConfig, check_rendering, render_frames, write_mp4
-from grit_cli.task.config import ProtocolConfig, TaskConfig
+from grit_cli.eval.video import Recorder, check_rendering, render_frames, write_mp4
+from grit_cli.task.config import TaskConfig
 from grit_cli.task.protocol import make_trials, parse_shard, run_protocol, shard, world_count
 
 MODES = ("all", "oracle")
-
-
-@dataclasses.dataclass(frozen=True)
-class EvalConfig:
-    """Keys of --config / --set: the protocol and the videos."""
-
-    protocol: ProtocolConfig = dataclasses.field(default_factory=ProtocolConfig)
-    video: VideoConfig = dataclasses.field(default_factory=VideoConfig)
-
-
-@dataclasses.dataclass(frozen=True)
-class EvalOptions:
-    """Options of `grit eval RUN`."""
-
-    run: str = ""
-    """The policy: a run folder (or a name under runs/), or scripted:reach-close / scripted:zero."""
-    objects: str = "ycb"
-    """Object set built by grit assets: a name under objects/ (ycb, robocasa, builtin) or a folder."""
-    split: str = "all"
-    """Objects of the set to evaluate: all, train or test."""
-    only: tuple[str, ...] = ()
-    """Evaluate only these objects of the set (names)."""
-    taxonomy: tuple[str, ...] = ("all",)
-    """all (Table I), oracle (all, headlined by the best 3 per category) or types."""
-    plan: Path | None = None
-    """plans.json of grit plan: each object's planned taxonomy on every direction (replaces --taxonomy)."""
-    templates: Path | None = None
-    """Template folder (default: the run's, else taxonomies/<hand>/)."""
-    out: Path | None = None
-    """Output folder (default evals/<run>/<objects>_<mode>[_shard-i-of-n] under the working directory)."""
-    backend: str = "auto"
-    """warp (MuJoCo Warp), cpu (mujoco.batch) or auto (warp on a GPU, cpu otherwise)."""
-    device: str = "auto"
-    """cuda, cuda:N, cpu or auto."""
-    num_envs: int = 0
-    """Worlds at once (0: every trial at once up to protocol.max_envs_*; at least one per object)."""
-    shard: str = ""
-    """i/n: run block i of n of the trial list (merge the shards with grit eval --merge)."""
-    video: int = 0
-    """Render this many trials to MP4 with the taxonomy name on screen."""
-    task_set: tuple[str, ...] = ()
-    """Overrides of the policy's task config, e.g. episode.hold_time=2 (changes what is measured)."""
-    force: bool = False
-    config: EvalConfig = dataclasses.field(default_factory=EvalConfig)
 
 
 def evals_dir() -> Path:

@@ -9,7 +9,6 @@ whatever MUJOCO_GL was when mujoco was first imported.
 
 from __future__ import annotations
 
-import dataclasses
 import os
 from collections.abc import Sequence
 from pathlib import Path
@@ -17,22 +16,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from grit_cli.config import positive
 from grit_cli.errors import GritError
-
-
-@dataclasses.dataclass(frozen=True)
-class VideoConfig:
-    """Rendering of --video trials."""
-
-    width: int = positive(640)
-    height: int = positive(480)
-    camera: str = "overview"
-    """A camera of the scene (the scene defines 'overview', looking at the object from the front right)."""
-    fps: float = 0.0
-    """Frames per second of the MP4 (0: real time, one frame per control step)."""
-    shadows: bool = True
-    """Shadows and reflections (software OpenGL renders about 4x faster without)."""
+from grit_cli.eval.config import VideoConfig
 
 
 class Recorder:
