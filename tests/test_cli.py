@@ -62,10 +62,12 @@ def test_info_json(tmp_path):
     assert kc["folder"].startswith(str(cache)) and kc["env"] == "WARP_CACHE_PATH" and kc["bytes"] >= 0
     # GRIT_CACHE holds the compiled scenes, and warp's kernels where WARP_CACHE_PATH names no folder
     grit_cache = tmp_path / "grit"
-    r = run_grit("info", "--json", env={"WARP_CACHE_PATH": "", "GRIT_CACHE": str(grit_cache)})
+    r = run_grit("info", "--json", env={"WARP_CACHE_PATH": "", "GRIT_CACHE": str(grit_cache),
+                                        "GRIT_WARP_COMPILE_THREADS": "3"})  # fmt: skip
     assert r.returncode == 0, r.stderr
     data = json.loads(r.stdout)
     assert data["warp_kernel_cache"]["folder"].startswith(str(grit_cache / "warp"))
+    assert data["warp_kernel_cache"]["compile_threads"] == 3
     assert data["scene_cache"]["folder"] == str(grit_cache / "scenes") and data["scene_cache"]["files"] == 0
 
 

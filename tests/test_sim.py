@@ -333,3 +333,39 @@ def test_warp_graph_replay_equals_eager_launches_and_falls_back_without_capture(
     fails.step()
     assert not fails._use_graph and not fails._graphs
     assert torch.equal(fails.get("qpos"), eager.get("qpos"))
+
+
+@pytest.mark.slow
+def test_compile_ahead_loads_every_module_of_the_step_and_changes_no_state(hand, objects, monkeypatch):
+    """The dry run at construction loads each module the step launches (on a thread pool), so the first real
+    step loads none, and the physics equals a backend built without it."""
+    import mujoco_warp  # noqa: F401  (a hard dependency: a missing one must fail)
+    from warp._src import context
+
+    from grit_cli.sim import warp_runtime
+    from grit_cli.sim.warp import WarpBackend
+
+    scene = build_scene(hand, objects)
+
+    def make(threads: int) -> WarpBackend:
+        monkeypatch.setenv("GRIT_WARP_COMPILE_THREADS", str(threads))
+        assert warp_runtime.compile_threads() == threads
+        return WarpBackend(scene.master, scene.fields, nworld=2, nsubsteps=2, device="cpu", graph=False)
+
+    def loaded() -> int:
+        return sum(len(m.execs) for m in context.user_modules.values())
+
+    ahead = make(2)
+    before = loaded()
+    ahead.step()
+    assert loaded() == before, "the first step loaded a module the dry run missed"
+    plain = make(1)
+    for _ in range(2):
+        ahead.step()
+    for _ in range(3):
+        plain.step()
+    for name in ("qpos", "qvel", "xpos", "sensordata"):
+        assert torch.equal(ahead.get(name), plain.get(name)), name
+    import warp as wp
+
+    assert wp.launch is context.launch and wp.capture_while is context.capture_while  # the dry run is undone

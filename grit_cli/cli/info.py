@@ -64,7 +64,7 @@ def warp_kernel_cache() -> dict[str, object]:
         folder = Path(warp_runtime.init().config.kernel_cache_dir or "")
     except Exception as e:
         return {"folder": f"unavailable ({e.__class__.__name__})", "bytes": 0, "files": 0}
-    return {**_folder(folder), "env": "WARP_CACHE_PATH"}
+    return {**_folder(folder), "env": "WARP_CACHE_PATH", "compile_threads": warp_runtime.compile_threads()}
 
 
 def scene_cache() -> dict[str, object]:
@@ -111,6 +111,9 @@ def register(app: typer.Typer) -> None:
         kc = summary["warp_kernel_cache"]
         lines.append(f"warp kernels:  {kc['folder']} ({kc['bytes'] / 1e6:.1f} MB in {kc['files']} files; "
                      "WARP_CACHE_PATH or GRIT_CACHE moves it)")  # fmt: skip
+        if "compile_threads" in kc:
+            lines.append(f"warp compile:  {kc['compile_threads']} threads "
+                         "(GRIT_WARP_COMPILE_THREADS; 1: each module at its first launch)")  # fmt: skip
         sc = summary["scene_cache"]
         lines.append(f"scenes:        {sc['folder']} ({sc['bytes'] / 1e6:.1f} MB in {sc['files']} files; "
                      "GRIT_CACHE moves it)")  # fmt: skip

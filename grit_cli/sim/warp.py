@@ -81,6 +81,12 @@ class WarpBackend(Backend):
             self.m.opt.warn_overflow = int(mjw.OverflowType.ALL & ~notes)
             self._buffer_overflow = int(mjw.OverflowType.ALL & ~notes)
             self.d = mjw.make_data(master, nworld=nworld, nconmax=nconmax, njmax=njmax)
+            threads = warp_runtime.compile_threads()
+            if threads > 1:  # every module of forward and the step compiles at once, on scratch data
+                scratch = mjw.make_data(master, nworld=1, nconmax=nconmax, njmax=njmax)
+                with warp_runtime.compile_ahead(self.wp_device, threads):
+                    mjw.forward(self.m, scratch)
+                    self._step_and_kinematics(scratch)
         self._views = {name: self._view(name) for name in READ_FIELDS}
         self._graphs: dict[str, object] = {}  # captured graphs by the function they replay
         self._use_graph = graph and os.environ.get("GRIT_WARP_GRAPH", "1") != "0"
@@ -122,13 +128,13 @@ class WarpBackend(Backend):
             m = mask.to(view.device).reshape(-1, *([1] * (view.ndim - 1)))
             view.copy_(torch.where(m, value, view))
 
-    def _substeps(self) -> None:
+    def _substeps(self, d=None) -> None:
         for _ in range(self.nsubsteps):
-            self.mjw.step(self.m, self.d)
+            self.mjw.step(self.m, self.d if d is None else d)
 
-    def _step_and_kinematics(self) -> None:
-        self._substeps()
-        self._kinematics()  # poses, sites, actuator lengths at the new state, as the cpu backend leaves them
+    def _step_and_kinematics(self, d=None) -> None:
+        self._substeps(d)
+        self._kinematics(d)  # poses, sites, actuator lengths at the new state, as the cpu backend leaves them
 
     def _launch(self, fn) -> None:
         """Run `fn`'s warp work: captured once as a graph, then one graph launch per call."""
@@ -159,11 +165,12 @@ class WarpBackend(Backend):
         with self._scope():
             self.mjw.forward(self.m, self.d)
 
-    def _kinematics(self) -> None:
-        self.mjw.kinematics(self.m, self.d)
-        self.mjw.com_pos(self.m, self.d)
-        self.mjw.tendon(self.m, self.d)
-        self.mjw.transmission(self.m, self.d)
+    def _kinematics(self, d=None) -> None:
+        d = self.d if d is None else d
+        self.mjw.kinematics(self.m, d)
+        self.mjw.com_pos(self.m, d)
+        self.mjw.tendon(self.m, d)
+        self.mjw.transmission(self.m, d)
 
     def kinematics(self, mask: torch.Tensor | None = None) -> None:
         # every world (a mask would need a host round trip), as one graph launch like the step

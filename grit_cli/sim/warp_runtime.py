@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import inspect
 import io
 import os
 import sys
+from concurrent.futures import Future, ThreadPoolExecutor
 
 
 @contextlib.contextmanager
@@ -43,3 +45,71 @@ def init():
     with contextlib.redirect_stdout(io.StringIO()), _quiet_stderr():  # the banner goes to stdout
         wp.init()
     return wp
+
+
+def compile_threads() -> int:
+    """Threads that compile warp's modules ahead of the first step: GRIT_WARP_COMPILE_THREADS, default one per
+    core; 0 or 1 compiles each module at its first launch, one after the other (warp's own way)."""
+    value = os.environ.get("GRIT_WARP_COMPILE_THREADS", "")
+    return int(value) if value.strip().isdigit() else (os.cpu_count() or 1)
+
+
+@contextlib.contextmanager
+def compile_ahead(device, threads: int):
+    """Run the block as a dry run that compiles: each warp launch in it loads its kernel's module (compiled,
+    or read from the kernel cache) on a pool of `threads`, and executes nothing; a conditional loop runs
+    its body once. Leaving the block waits for the compiles.
+
+    Warp compiles a module at its first launch, so the 57 modules of a step compile one after the other:
+    the bulk of a cold start (NVRTC took 19 minutes for them, for sm_90, on the loaded 2-core development
+    machine; BENCHMARKS.md). Their compiles are independent. What the block writes (copies, scans) is
+    garbage: run it on scratch data. A module not ready when the real launch comes (a generic kernel, one
+    whose module changed) loads there as usual.
+    """
+    import warp as wp
+    from warp._src import context
+
+    real = {name: getattr(wp, name) for name in ("launch", "launch_tiled", "capture_while", "capture_if")}
+    signature = inspect.signature(real["launch"])
+    seen: dict[tuple, Future] = {}
+    pool = ThreadPoolExecutor(max_workers=max(1, threads), thread_name_prefix="warp-compile")
+
+    def launch(*args, **kwargs):
+        bound = signature.bind(*args, **kwargs)
+        kernel, block_dim = bound.arguments["kernel"], bound.arguments.get("block_dim")
+        if kernel.is_generic:  # its overload comes from the arguments: launch it for real
+            return real["launch"](*args, **kwargs)
+        if context._normalize_launch_dim(bound.arguments["dim"])[1] == 0:  # warp loads nothing for these
+            return
+        stream = bound.arguments.get("stream")
+        dev = stream.device if stream is not None else wp.get_device(bound.arguments.get("device"))
+        block_dim = context._resolve_launch_block_dim(dev, block_dim)
+        key = (id(kernel.module), dev.alias, block_dim)
+        if key not in seen:
+            seen[key] = pool.submit(kernel.module.load, dev, block_dim)
+
+    def launch_tiled(*args, **kwargs):  # block_dim is a required keyword; the tile dim changes no module
+        return launch(*args, **kwargs)
+
+    def capture_while(condition, while_body, stream=None, **kwargs):
+        if callable(while_body):
+            while_body(**kwargs)
+
+    def capture_if(condition, on_true=None, on_false=None, stream=None, **kwargs):
+        for branch in (on_true, on_false):
+            if callable(branch):
+                branch(**kwargs)
+
+    patched = {"launch": launch, "launch_tiled": launch_tiled, "capture_while": capture_while,
+               "capture_if": capture_if}  # fmt: skip
+    for name, fn in patched.items():
+        setattr(wp, name, fn)
+    try:
+        with wp.ScopedDevice(device):
+            yield
+    finally:
+        for name, fn in real.items():
+            setattr(wp, name, fn)
+        pool.shutdown(wait=True)
+    for future in seen.values():  # a failed compile is retried, and reported, by the real launch
+        future.exception()
