@@ -1,5 +1,7 @@
 """The scene and the backends: contact sensors against mj_contactForce, per-world objects, CPU vs Warp."""
 
+import os
+
 import mujoco
 import numpy as np
 import pytest
@@ -335,37 +337,45 @@ def test_warp_graph_replay_equals_eager_launches_and_falls_back_without_capture(
     assert torch.equal(fails.get("qpos"), eager.get("qpos"))
 
 
+_COMPILE_AHEAD_PROBE = """
+import hashlib, sys
+import torch
+from warp._src import context
+from grit_cli.assets.objectset import load_object_set
+from grit_cli.hands import load_hand
+from grit_cli.sim.scene import build_scene
+from grit_cli.sim.warp import WarpBackend
+
+scene = build_scene(load_hand("shadow_hand"), list(load_object_set(sys.argv[1])))
+b = WarpBackend(scene.master, scene.fields, nworld=2, nsubsteps=2, device="cpu", graph=False)
+import warp as wp
+names = ("launch", "launch_tiled", "capture_while", "capture_if")
+assert all(getattr(wp, f) is getattr(context, f) for f in names)  # the dry run's patches are undone
+loaded = lambda: sum(len(m.execs) for m in context.user_modules.values())
+before = loaded()
+for _ in range(3):
+    b.step()
+digest = hashlib.sha256(b"".join(b.get(n).cpu().numpy().tobytes() for n in ("qpos", "qvel", "sensordata")))
+print(loaded() - before, digest.hexdigest())
+"""
+
+
 @pytest.mark.slow
-def test_compile_ahead_loads_every_module_of_the_step_and_changes_no_state(hand, objects, monkeypatch):
-    """The dry run at construction loads each module the step launches (on a thread pool), so the first real
-    step loads none, and the physics equals a backend built without it."""
-    import mujoco_warp  # noqa: F401  (a hard dependency: a missing one must fail)
-    from warp._src import context
+def test_compile_ahead_leaves_the_first_step_nothing_to_load_and_the_physics_unchanged(tiny_ycb_set):
+    """A fresh process per setting: with the dry run at construction the step loads no module itself, without
+    it the step loads its own, and the states after three steps are bit-equal."""
+    import subprocess
+    import sys
 
-    from grit_cli.sim import warp_runtime
-    from grit_cli.sim.warp import WarpBackend
+    def probe(threads: int) -> tuple[int, str]:
+        env = {**os.environ, "GRIT_WARP_COMPILE_THREADS": str(threads)}
+        r = subprocess.run([sys.executable, "-c", _COMPILE_AHEAD_PROBE, str(tiny_ycb_set)], env=env,
+                           capture_output=True, text=True, timeout=600)  # fmt: skip
+        assert r.returncode == 0, r.stderr[-2000:]
+        new_loads, digest = r.stdout.split()[-2:]
+        return int(new_loads), digest
 
-    scene = build_scene(hand, objects)
-
-    def make(threads: int) -> WarpBackend:
-        monkeypatch.setenv("GRIT_WARP_COMPILE_THREADS", str(threads))
-        assert warp_runtime.compile_threads() == threads
-        return WarpBackend(scene.master, scene.fields, nworld=2, nsubsteps=2, device="cpu", graph=False)
-
-    def loaded() -> int:
-        return sum(len(m.execs) for m in context.user_modules.values())
-
-    ahead = make(2)
-    before = loaded()
-    ahead.step()
-    assert loaded() == before, "the first step loaded a module the dry run missed"
-    plain = make(1)
-    for _ in range(2):
-        ahead.step()
-    for _ in range(3):
-        plain.step()
-    for name in ("qpos", "qvel", "xpos", "sensordata"):
-        assert torch.equal(ahead.get(name), plain.get(name)), name
-    import warp as wp
-
-    assert wp.launch is context.launch and wp.capture_while is context.capture_while  # the dry run is undone
+    ahead, plain = probe(2), probe(1)
+    assert plain[0] > 0, "without the dry run the step loads its own modules (else this test shows nothing)"
+    assert ahead[0] == 0, f"the first step loaded {ahead[0]} module(s) the dry run missed"
+    assert ahead[1] == plain[1]

@@ -81,16 +81,28 @@ class WarpBackend(Backend):
             self.m.opt.warn_overflow = int(mjw.OverflowType.ALL & ~notes)
             self._buffer_overflow = int(mjw.OverflowType.ALL & ~notes)
             self.d = mjw.make_data(master, nworld=nworld, nconmax=nconmax, njmax=njmax)
-            threads = warp_runtime.compile_threads()
-            if threads > 1:  # every module of forward and the step compiles at once, on scratch data
-                scratch = mjw.make_data(master, nworld=1, nconmax=nconmax, njmax=njmax)
-                with warp_runtime.compile_ahead(self.wp_device, threads):
-                    mjw.forward(self.m, scratch)
-                    self._step_and_kinematics(scratch)
+            self._compile_ahead(master, nconmax, njmax)
         self._views = {name: self._view(name) for name in READ_FIELDS}
         self._graphs: dict[str, object] = {}  # captured graphs by the function they replay
         self._use_graph = graph and os.environ.get("GRIT_WARP_GRAPH", "1") != "0"
         self.forward()
+
+    def _compile_ahead(self, master: mujoco.MjModel, nconmax: int, njmax: int) -> None:
+        """Every module of forward and the step compiled at once, in a dry run on scratch data."""
+        from grit_cli.sim import warp_runtime
+
+        threads = warp_runtime.compile_threads()
+        # the segmented broadphase (1,000 geoms and more) sorts by offsets that a skipped kernel would write
+        if threads <= 1 or self.m.opt.broadphase == self.mjw.BroadphaseType.SAP_SEGMENTED:
+            return
+        scratch = self.mjw.make_data(master, nworld=1, nconmax=nconmax, njmax=njmax)
+        try:
+            with warp_runtime.compile_ahead(self.wp_device, threads):
+                self.mjw.forward(self.m, scratch)
+                self._step_and_kinematics(scratch)
+        except Exception as err:  # the real launches compile what is missing, one at a time
+            warnings.warn(f"compiling warp's modules ahead failed ({err}); they compile at first launch",
+                          stacklevel=2)  # fmt: skip
 
     def _view(self, name: str) -> torch.Tensor:
         t = self.wp.to_torch(getattr(self.d, name))

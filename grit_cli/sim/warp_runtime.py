@@ -49,9 +49,9 @@ def init():
 
 def compile_threads() -> int:
     """Threads that compile warp's modules ahead of the first step: GRIT_WARP_COMPILE_THREADS, default one per
-    core; 0 or 1 compiles each module at its first launch, one after the other (warp's own way)."""
+    core up to 16; 0 or 1 compiles each module at its first launch, one after the other (warp's own way)."""
     value = os.environ.get("GRIT_WARP_COMPILE_THREADS", "")
-    return int(value) if value.strip().isdigit() else (os.cpu_count() or 1)
+    return int(value) if value.strip().isdigit() else min(16, os.cpu_count() or 1)
 
 
 @contextlib.contextmanager
@@ -71,7 +71,7 @@ def compile_ahead(device, threads: int):
 
     real = {name: getattr(wp, name) for name in ("launch", "launch_tiled", "capture_while", "capture_if")}
     signature = inspect.signature(real["launch"])
-    seen: dict[tuple, Future] = {}
+    seen: dict[tuple, tuple[object, Future]] = {}
     pool = ThreadPoolExecutor(max_workers=max(1, threads), thread_name_prefix="warp-compile")
 
     def launch(*args, **kwargs):
@@ -86,7 +86,7 @@ def compile_ahead(device, threads: int):
         block_dim = context._resolve_launch_block_dim(dev, block_dim)
         key = (id(kernel.module), dev.alias, block_dim)
         if key not in seen:
-            seen[key] = pool.submit(kernel.module.load, dev, block_dim)
+            seen[key] = kernel.module, pool.submit(kernel.module.load, dev, block_dim)
 
     def launch_tiled(*args, **kwargs):  # block_dim is a required keyword; the tile dim changes no module
         return launch(*args, **kwargs)
@@ -107,9 +107,13 @@ def compile_ahead(device, threads: int):
     try:
         with wp.ScopedDevice(device):
             yield
+    except BaseException:
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
     finally:
         for name, fn in real.items():
             setattr(wp, name, fn)
         pool.shutdown(wait=True)
-    for future in seen.values():  # a failed compile is retried, and reported, by the real launch
-        future.exception()
+    for module, future in seen.values():
+        if future.exception() is not None:  # warp keeps a failed build's error: clear it, the real launch
+            module.mark_modified()  # retries (and reports) the build
