@@ -339,7 +339,6 @@ def test_warp_graph_replay_equals_eager_launches_and_falls_back_without_capture(
 
 _COMPILE_AHEAD_PROBE = """
 import hashlib, sys
-import torch
 from warp._src import context
 from grit_cli.assets.objectset import load_object_set
 from grit_cli.hands import load_hand

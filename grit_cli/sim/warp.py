@@ -141,8 +141,9 @@ class WarpBackend(Backend):
             view.copy_(torch.where(m, value, view))
 
     def _substeps(self, d=None) -> None:
+        d = self.d if d is None else d
         for _ in range(self.nsubsteps):
-            self.mjw.step(self.m, self.d if d is None else d)
+            self.mjw.step(self.m, d)
 
     def _step_and_kinematics(self, d=None) -> None:
         self._substeps(d)
