@@ -1,8 +1,10 @@
 """The committed example teachers still grasp and lift.
 
-docs/examples/teacher_cpu_ycb6_2types (BENCHMARKS.md, train-teacher "CPU run 3": 2 power types) and
-docs/examples/teacher_cpu_ycb6_all30 (BENCHMARKS.md, issue 17, "B10 continued": all 30 types) were trained
-by this code: a change to the observation, the physics or the task that breaks them fails here. Keep such a
+docs/examples/teacher_cpu_ycb6_2types (BENCHMARKS.md, train-teacher "CPU run 3": 2 power types),
+docs/examples/teacher_cpu_ycb6_all30 (BENCHMARKS.md, issue 17, "B10 continued": all 30 types) and
+docs/examples/teacher_gpu_ycb30_all30 (issue 17, "The 30-type teacher on one H200": all 30 types, the 30 YCB
+objects, trained on the card with the warp backend, evaluated here with the cpu one) were trained by this
+code: a change to the observation, the physics or the task that breaks them fails here. Keep such a
 change compatible, or retrain the example (the commands are in its README) and commit the new one.
 """
 
@@ -17,6 +19,7 @@ from conftest import ROOT, build_ycb_set, run_grit
 
 EXAMPLE = ROOT / "docs" / "examples" / "teacher_cpu_ycb6_2types"
 EXAMPLE_ALL30 = ROOT / "docs" / "examples" / "teacher_cpu_ycb6_all30"
+EXAMPLE_GPU = ROOT / "docs" / "examples" / "teacher_gpu_ycb30_all30"
 
 
 @pytest.fixture(scope="module")
@@ -67,7 +70,27 @@ def test_the_30_type_example_lifts_the_mug_with_both_groups(mug: Path, menagerie
     assert s["failed"] == 0
 
 
-@pytest.mark.parametrize("example", [EXAMPLE, EXAMPLE_ALL30], ids=lambda p: p.name)
+def test_the_gpu_example_lifts_the_mug_with_every_type(mug: Path, menagerie_root: Path, tmp_path: Path):
+    r = run_grit(
+        "eval", str(EXAMPLE_GPU), "--objects", str(mug), "--taxonomy", "all", "--set", "protocol.trials=1",
+        "--device", "cpu", "--backend", "cpu", "--num-envs", "240", "--out", str(tmp_path / "eval"), "--json",
+        "--quiet", cwd=ROOT, env={"MENAGERIE_ROOT": str(menagerie_root)},
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr[-2000:]
+    s = json.loads(r.stdout)
+    assert s["trials"] == 240
+    groups = s["finger_groups"]
+    # measured on this build of the mug (2026-12-24, AMD EPYC): 62.9 % (2-3 45.8 % of 96, 4-5 74.3 % of 144),
+    # every one of the 30 types lifting it at least once; the bounds sit about 3 binomial standard errors
+    # below
+    assert s["success"] >= 0.53, s["success"]
+    assert groups["2-3"]["success"] >= 0.30 and groups["4-5"]["success"] >= 0.62, groups
+    lifting = [t for t, v in s["by_taxonomy"].items() if v["success"] > 0]
+    assert len(lifting) >= 27, sorted(set(s["by_taxonomy"]) - set(lifting))
+    assert s["failed"] == 0
+
+
+@pytest.mark.parametrize("example", [EXAMPLE, EXAMPLE_ALL30, EXAMPLE_GPU], ids=lambda p: p.name)
 def test_examples_hold_the_policy_only_and_say_so_on_resume(
     example: Path, menagerie_root: Path, tmp_path: Path
 ):
