@@ -378,3 +378,40 @@ def test_compile_ahead_leaves_the_first_step_nothing_to_load_and_the_physics_unc
     assert plain[0] > 0, "without the dry run the step loads its own modules (else this test shows nothing)"
     assert ahead[0] == 0, f"the first step loaded {ahead[0]} module(s) the dry run missed"
     assert ahead[1] == plain[1]
+
+
+_CUDA_ARCH_PROBE = """
+import sys, warp as wp
+from grit_cli.sim import warp_runtime
+warp_runtime.init()
+
+@wp.kernel
+def double(a: wp.array(dtype=float)):
+    a[wp.tid()] = 2.0 * a[wp.tid()]
+
+x = wp.ones(4, dtype=float, device="cpu")
+wp.launch(double, dim=4, inputs=[x], device="cpu")
+modules, failed = warp_runtime.compile_loaded_for_arch(90, 2)
+# the folder a card's launch at warp's default block size loads the module from
+print(modules, len(failed), double.module.get_module_identifier(double.module.options["block_dim"]))
+"""
+
+
+def test_kernels_loaded_on_the_cpu_compile_for_a_card_where_the_card_looks(tmp_path):
+    """--cuda-arch's step on a machine without a GPU: a module loaded on the CPU device gets an sm_90 cubin
+    in the cache folder that a card's launch (warp's default block size) reads, so the card compiles it no
+    more; the CPU build keeps its own folder (its block size is 1, another hash)."""
+    import subprocess
+    import sys
+
+    (tmp_path / "probe.py").write_text(_CUDA_ARCH_PROBE)  # warp reads a kernel's source from its file
+    env = {**os.environ, "WARP_CACHE_PATH": str(tmp_path / "kernels")}
+    r = subprocess.run([sys.executable, str(tmp_path / "probe.py")], env=env, capture_output=True, text=True,
+                       timeout=300)  # fmt: skip
+    assert r.returncode == 0, r.stderr[-2000:]
+    modules, failed, card_folder = r.stdout.split()[-3:]
+    assert int(modules) >= 1 and failed == "0"
+    cubins = list((tmp_path / "kernels").rglob("*.sm90.cubin"))
+    assert [c.parent.name for c in cubins] == [card_folder] and cubins[0].stat().st_size > 0
+    cpu_builds = list((tmp_path / "kernels").rglob("*.o"))
+    assert cpu_builds and all(o.parent.name != card_folder for o in cpu_builds)

@@ -309,6 +309,21 @@ def test_missing_object_set_fails_with_one_sentence(tmp_path: Path, menagerie_ro
 @pytest.mark.parametrize(
     ("args", "words"),
     [
+        (("--cuda-arch", "90"), "use it with --warmup-only"),  # training needs no kernels for another card
+        (("--warmup-only", "--cuda-arch", "ampere"), "not a CUDA architecture"),
+        (("--warmup-only", "--cuda-arch", "sm_90", "--backend", "cpu"), "the cpu backend has none"),
+    ],
+)
+def test_cuda_arch_is_checked(object_set: Path, tmp_path: Path, args, words):
+    r = train(tmp_path, *args, objects=object_set)
+    assert r.returncode == 2 and words in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "runs").exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
         (("--w-mimic", "0.5"), "additive reward"),  # grit has no mimic weight to set
         (("--obs", "rgb"), "--obs"),
         (("--reward", "sum"), "--reward"),

@@ -116,6 +116,15 @@ def register(app: typer.Typer) -> None:
             Path | None, typer.Option("--templates", help=_H["templates"], metavar="DIR")
         ] = None,
         warmup_only: Annotated[bool, typer.Option("--warmup-only", help=_H["warmup_only"])] = False,
+        cuda_arch: Annotated[
+            str | None,
+            typer.Option(
+                "--cuda-arch",
+                help="With --warmup-only: also compile the kernels for this card "
+                "(90 or sm_90: H100, H200), on a machine without it.",
+                metavar="ARCH",
+            ),
+        ] = None,
         shared: Shared = Shared(),
     ) -> None:
         """Train one universal taxonomy-conditioned grasping policy with PPO (rsl-rl-lib).
@@ -126,7 +135,8 @@ def register(app: typer.Typer) -> None:
         optimizer, normalizers); Ctrl-C saves a checkpoint first. Several GPUs:
         torchrun --nproc_per_node N -m grit_cli train-teacher ... (CPU processes use gloo).
         --warmup-only compiles and caches what the same command needs (scene, warp kernels) and exits:
-        run it once where a job's cache is prepared, and ship GRIT_CACHE with the job.
+        run it once where a job's cache is prepared, and ship GRIT_CACHE with the job; --cuda-arch 90
+        prepares a card's kernels on a machine without one.
         Config sections for --config / --set (grit_cli/rl/config.py): ppo.* (learning_rate,
         num_steps_per_env, entropy_coef, ...), network.* (actor_hidden_dims, init_std, obs_clip,
         ...), run.* (save_interval, keep_checkpoints, ...), task.* (the environment: reward, obs, ...).
@@ -137,6 +147,16 @@ def register(app: typer.Typer) -> None:
             raise GritError(f"unknown --obs '{obs}': use one of {', '.join(OBSERVATIONS)}")
         if backend not in ("auto", "warp", "cpu"):
             raise GritError(f"unknown --backend '{backend}': use auto, warp or cpu")
+        arch = None
+        if cuda_arch is not None:
+            from grit_cli.sim.warp_runtime import parse_cuda_arch
+
+            if not warmup_only:
+                raise GritError("--cuda-arch prepares a kernel cache: use it with --warmup-only")
+            try:
+                arch = parse_cuda_arch(cuda_arch)
+            except ValueError as e:
+                raise GritError(f"--cuda-arch: {e}") from None
         if split is not None and split not in ("train", "test", "all"):
             raise GritError(f"unknown --split '{split}': use train, test or all")
         overrides = []
@@ -160,7 +180,7 @@ def register(app: typer.Typer) -> None:
             seed=seed, iterations=iterations, device=device, backend=backend, name=name or "", out_dir=out,
             resume=resume, force=shared.force, config_file=shared.config,
             overrides=(*shared.overrides, *overrides),
-            warmup_only=warmup_only,
+            warmup_only=warmup_only, cuda_arch=arch,
         )  # fmt: skip
         check_options(opts)
         if name:

@@ -3,6 +3,7 @@
     python -m grit_cli.rl.curve runs/teacher_ycb_all_grit_s0 --out curve.png
     python -m grit_cli.rl.curve runs/a runs/b --table        # BENCHMARKS.md rows (last 50 iterations)
     python -m grit_cli.rl.curve runs/a runs/b --at 0.5,1,1.5  # success at equal samples (M env steps)
+    python -m grit_cli.rl.curve runs/cpu runs/gpu --at-iter 100,200,300 --x iterations  # at equal updates
 
 The figure: success rate and episode return against environment steps, then success, lift height,
 alpha_mimic, r_o and squeeze (the engaged links' opposing force when the lift starts) per finger group
@@ -22,6 +23,7 @@ import numpy as np
 from grit_cli.rl.metrics import MetricsTable, read_metrics, window_means
 
 GROUPS = ("2-3", "4-5")
+ITERATION_WINDOW = 20  # --at-iter: success over the 20 iterations up to each count
 # (title, overall column, per-group key, scale)
 PANELS = (
     ("success rate (%): lifted 5 cm, held 3 s", "train/success_rate", "success_rate", 100.0),
@@ -44,8 +46,15 @@ def smooth(y: np.ndarray, window: int) -> np.ndarray:
     return out
 
 
-def plot_curve(runs: list[Path], out: Path, window: int = 10, title: str = "") -> Path:
-    """Write a PNG of each run's learning curves (PANELS) against env steps."""
+X_AXES = {  # --x: metrics column, scale, axis label
+    "steps": ("env_steps", 1e6, "environment steps (millions)"),
+    "iterations": ("iteration", 1.0, "PPO iterations"),
+}
+
+
+def plot_curve(runs: list[Path], out: Path, window: int = 10, title: str = "", x_axis: str = "steps") -> Path:
+    """Write a PNG of each run's learning curves (PANELS) against env steps or PPO iterations (`x_axis`):
+    iterations compare runs of different batch sizes (a CPU and a GPU run) at equal policy updates."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -57,7 +66,8 @@ def plot_curve(runs: list[Path], out: Path, window: int = 10, title: str = "") -
     for run in runs:
         run = Path(run)
         m = read_metrics(run)
-        x = m["env_steps"] / 1e6
+        x_key, x_scale, _ = X_AXES[x_axis]
+        x = m[x_key] / x_scale + (1.0 if x_axis == "iterations" else 0.0)  # iterations done
         color = None
         for ax, (_t, key, group_key, scale) in zip(axes, PANELS, strict=True):
             if key in m:
@@ -79,7 +89,7 @@ def plot_curve(runs: list[Path], out: Path, window: int = 10, title: str = "") -
                     for ax in axes[: len(PANELS)]:
                         ax.axvline(x[i - 1], color=color, linestyle=":", linewidth=0.8)
     for ax, (t, *_r) in zip(axes, PANELS, strict=True):
-        ax.set(xlabel="environment steps (millions)")
+        ax.set(xlabel=X_AXES[x_axis][2])
         ax.set_title(f"{t}; mean of {window} iterations", fontsize=9)
         ax.grid(alpha=0.3)
         if ax not in drawn:
@@ -126,19 +136,23 @@ def benchmark_row(run: Path, window: int = 50) -> dict[str, float]:
     return row
 
 
-def success_at(run: Path, at: list[float], width: float = 0.1e6) -> list[dict[str, float]]:
+def success_at(
+    run: Path, at: list[float], width: float = 0.1e6, axis: str = "env_steps"
+) -> list[dict[str, float]]:
     """Success at equal samples, so that runs of different throughput compare: for each env-step count in
     `at`, the episode-weighted success over the iterations that end in the `width` steps before it,
-    overall and per finger group (nan where the run has not reached that count)."""
+    overall and per finger group (nan where the run has not reached that count). With axis="iteration",
+    `at` and `width` count PPO iterations done instead (equal policy updates, whatever the batch)."""
     rows = MetricsTable.read(run).rows
+    pos = (lambda r: r["iteration"] + 1) if axis == "iteration" else (lambda r: r["env_steps"])
     out = []
     for x in at:
-        sel = [r for r in rows if x - width < r["env_steps"] <= x] if rows[-1]["env_steps"] >= x else []
+        sel = [r for r in rows if x - width < pos(r) <= x] if pos(rows[-1]) >= x else []
         n = np.array([r.get("train/episodes", 0.0) for r in sel])
         rate = np.array([r.get("train/success_rate", math.nan) for r in sel])
         ok = np.isfinite(rate) & (n > 0)
         mean = float((rate[ok] * n[ok]).sum() / n[ok].sum()) if ok.any() else math.nan
-        row = {"env_steps": x, "success_rate": mean}
+        row = {axis: x, "success_rate": mean}
         groups = window_means(sel, "group", len(sel)) if sel else {}
         for g in GROUPS:
             row[f"success_{g}"] = groups.get(g, {}).get("success_rate", math.nan)
@@ -146,14 +160,18 @@ def success_at(run: Path, at: list[float], width: float = 0.1e6) -> list[dict[st
     return out
 
 
-def success_at_table(runs: list[Path], at: list[float]) -> str:
-    """Markdown: one row per run, one column per sample count, success (2-3 / 4-5) in each."""
+def success_at_table(runs: list[Path], at: list[float], axis: str = "env_steps") -> str:
+    """Markdown: one row per run, one column per sample count (or iteration count), success (2-3 / 4-5)."""
     pct = lambda x: "-" if not math.isfinite(x) else f"{100 * x:.1f}"  # noqa: E731
-    head = "| run | " + " | ".join(f"{x / 1e6:g} M steps" for x in at) + " |\n|---" + "|---:" * len(at) + "|"
+    if axis == "iteration":
+        cols, width = [f"{x:g} iterations" for x in at], ITERATION_WINDOW
+    else:
+        cols, width = [f"{x / 1e6:g} M steps" for x in at], 0.1e6
+    head = "| run | " + " | ".join(cols) + " |\n|---" + "|---:" * len(at) + "|"
     lines = [head]
     for run in runs:
         cells = [f"{pct(r['success_rate'])} ({pct(r['success_2-3'])} / {pct(r['success_4-5'])})"
-                 for r in success_at(Path(run), at)]  # fmt: skip
+                 for r in success_at(Path(run), at, width, axis)]  # fmt: skip
         lines.append(f"| {Path(run).name} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -187,14 +205,21 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--title", default="")
     p.add_argument("--table", action="store_true", help="print the benchmark rows (last 50 iterations)")
     p.add_argument("--at", default="", help="success at these M env steps (comma-separated; 0.1 M windows)")
+    p.add_argument(
+        "--at-iter", default="", help="success at these PPO iteration counts (20-iteration windows)"
+    )
+    p.add_argument("--x", choices=tuple(X_AXES), default="steps", help="the figure's x axis")
     a = p.parse_args(argv)
     if a.at:
         print(success_at_table(a.runs, [float(x) * 1e6 for x in a.at.split(",")]))
         return
+    if a.at_iter:
+        print(success_at_table(a.runs, [float(x) for x in a.at_iter.split(",")], axis="iteration"))
+        return
     if a.table:
         print(benchmark_table(a.runs))
         return
-    print(plot_curve(a.runs, a.out, a.window, a.title))
+    print(plot_curve(a.runs, a.out, a.window, a.title, a.x))
 
 
 if __name__ == "__main__":

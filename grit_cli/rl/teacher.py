@@ -174,10 +174,14 @@ def run_train_teacher(opts: TrainTeacherOptions) -> dict[str, Any]:
     if not dist.is_main:
         console.mode.quiet, console.mode.json = True, False
     plan = plan_run(opts)
+    if opts.cuda_arch is not None and plan.backend != "warp":
+        raise GritError(
+            f"--cuda-arch compiles warp's kernels: the {plan.backend} backend has none (use --backend warp)"
+        )
     if opts.warmup_only:
         from grit_cli.rl.warmup import warm_up
 
-        return warm_up(plan)
+        return warm_up(plan, opts.cuda_arch)
     distributed.init(dist, plan.device)
     decision = None
     if dist.is_main:

@@ -26,9 +26,9 @@ def _size(folder: Path | None) -> tuple[int, int]:
     return sum(p.stat().st_size for p in files), len(files)
 
 
-def warm_up(plan) -> dict[str, Any]:
-    """Build `plan`'s environment (rl.teacher.Plan), step it through a reset and cast rays; report the time
-    and what the caches hold."""
+def warm_up(plan, cuda_arch: int | None = None) -> dict[str, Any]:
+    """Build `plan`'s environment (rl.teacher.Plan), step it through a reset and cast rays; with `cuda_arch`,
+    compile the kernels it loaded for that card too; report the time and what the caches hold."""
     from grit_cli.sim import warp_runtime
     from grit_cli.sim.scene_cache import cache_file, scene_key
     from grit_cli.task.env import GraspEnv
@@ -70,6 +70,15 @@ def warm_up(plan) -> dict[str, Any]:
     env.sim.rays(origin, torch.nn.functional.normalize(torch.ones_like(origin), dim=-1))
     sync()
     phase("rays_s", "ray casts (the student's depth camera)")
+    aot = {}
+    if cuda_arch is not None:
+        modules, failed = warp_runtime.compile_loaded_for_arch(cuda_arch, warp_runtime.compile_threads())
+        arch = f"sm_{cuda_arch}"
+        phase("cuda_arch_s", f"{modules - len(failed)} of {modules} kernel modules compiled for {arch}")
+        if failed:
+            console.warn(f"{len(failed)} modules did not compile for {arch} (the card compiles them at its "
+                         f"first launch): {', '.join(failed[:5])}")  # fmt: skip
+        aot = {"cuda_arch": cuda_arch, "cuda_arch_modules": modules, "cuda_arch_failed": failed}
     seconds = sum(phases.values())  # the phases tile the warm-up: the last ends when the rays do
     after = _size(kernels)
     scene = cache_file(scene_key(inputs.hand, inputs.objects, cfg.task.physics))
@@ -86,6 +95,7 @@ def warm_up(plan) -> dict[str, Any]:
         "kernel_cache_files": after[1],
         "kernel_cache_new_files": after[1] - before[1],
         "cache_dir": str(paths.cache_dir()),
+        **aot,
     }
 
 
@@ -99,6 +109,10 @@ def format_warmup(s: dict[str, Any]) -> str:
                      f"{s['kernel_cache_files']} files, {s['kernel_cache_new_files']} new)")  # fmt: skip
     else:
         lines.append("warp kernels: none (the cpu backend compiles no kernels)")
+    if "cuda_arch" in s:
+        done = s["cuda_arch_modules"] - len(s["cuda_arch_failed"])
+        lines.append(f"for sm_{s['cuda_arch']}: {done} of {s['cuda_arch_modules']} modules compiled in "
+                     f"{s['cuda_arch_s']:.1f} s, in the same cache")  # fmt: skip
     lines.append(
         f"ship {s['cache_dir']} (GRIT_CACHE) with the job; with WARP_CACHE_PATH set, that folder too"
     )

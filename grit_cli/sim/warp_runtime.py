@@ -117,3 +117,28 @@ def compile_ahead(device, threads: int):
     for module, future in seen.values():
         if future.exception() is not None:  # warp keeps a failed build's error: clear it, the real launch
             module.mark_modified()  # retries (and reports) the build
+
+
+def parse_cuda_arch(text: str) -> int:
+    """'90', 'sm_90' or 'sm90' -> 90."""
+    digits = text.strip().lower().removeprefix("sm").lstrip("_")
+    if not digits.isdigit() or not 30 <= int(digits) <= 200:
+        raise ValueError(f"not a CUDA architecture: {text!r} (e.g. 90 or sm_90 for H100 and H200)")
+    return int(digits)
+
+
+def compile_loaded_for_arch(arch: int, threads: int) -> tuple[int, list[str]]:
+    """Compile every module this process has loaded (on any device) for CUDA `arch` into the kernel cache,
+    on a pool of `threads`; returns the number of modules and the names of those that failed.
+
+    Warp looks a module up on a card by the hash of its source and options, which do not depend on where
+    it was first loaded, so the cubins written here are what the card's first launch would have compiled
+    (NVRTC ships with warp's wheel and needs no GPU). A module whose kernels take device-dependent branches
+    loads a different variant on the card and compiles there."""
+    wp = init()
+    from warp._src import context
+
+    modules = [m for m in list(context.user_modules.values()) if m.execs]
+    with ThreadPoolExecutor(max_workers=max(1, threads), thread_name_prefix="warp-aot") as pool:
+        futures = {m.name: pool.submit(wp.compile_aot_module, m, arch=arch) for m in modules}
+    return len(modules), [name for name, f in futures.items() if f.exception() is not None]
