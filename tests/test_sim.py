@@ -399,8 +399,9 @@ print(modules, len(failed), double.module.get_module_identifier(double.module.op
 
 def test_kernels_loaded_on_the_cpu_compile_for_a_card_where_the_card_looks(tmp_path):
     """--cuda-arch's step on a machine without a GPU: a module loaded on the CPU device gets an sm_90 cubin
-    in the cache folder that a card's launch (warp's default block size) reads, so the card compiles it no
-    more; the CPU build keeps its own folder (its block size is 1, another hash)."""
+    in the cache folder warp names for that module at its default block size, the folder a card's launch
+    reads (grit pins cubin output, so the driver's version does not switch the card to PTX); the CPU build
+    keeps its own folder (its block size is 1, another hash)."""
     import subprocess
     import sys
 

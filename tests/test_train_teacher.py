@@ -91,6 +91,13 @@ def test_success_at_equal_samples_weights_episodes(tmp_path: Path):
     assert math.isnan(past["success_rate"]) and math.isnan(past["success_2-3"])
     assert math.isnan(at_120k["success_4-5"])  # no episode of that group
     assert success_at_table([run], [120e3]).splitlines()[2] == "| run | 24.0 (12.0 / -) |"
+    # at equal PPO updates instead: iteration counts done, in windows of 20 iterations (all 5 here)
+    (at_3,) = success_at(run, [3], axis="iteration")
+    assert at_3["success_rate"] == pytest.approx((10 * 0.0 + 30 * 0.2 + 10 * 0.6) / 50)
+    (narrow,) = success_at(run, [3], width=1, axis="iteration")  # the third iteration alone
+    assert narrow["success_rate"] == pytest.approx(0.6)
+    assert math.isnan(success_at(run, [6], axis="iteration")[0]["success_rate"])  # past the run's end
+    assert success_at_table([run], [5], axis="iteration").splitlines()[0] == "| run | 5 iterations |"
 
 
 def test_episode_stats_average_the_episodes_that_ended():
@@ -310,7 +317,8 @@ def test_missing_object_set_fails_with_one_sentence(tmp_path: Path, menagerie_ro
     ("args", "words"),
     [
         (("--cuda-arch", "90"), "use it with --warmup-only"),  # training needs no kernels for another card
-        (("--warmup-only", "--cuda-arch", "ampere"), "not a CUDA architecture"),
+        (("--warmup-only", "--cuda-arch", "ampere"), "not a CUDA architecture warp compiles for"),
+        (("--warmup-only", "--cuda-arch", "sm_35"), "use one of"),  # too old for warp's NVRTC
         (("--warmup-only", "--cuda-arch", "sm_90", "--backend", "cpu"), "the cpu backend has none"),
     ],
 )
@@ -467,3 +475,16 @@ def test_warp_backend_through_train_and_eval_on_the_cpu_device(object_set: Path,
     assert (
         sorted(p for p in kernels.rglob("*") if p.is_file()) == compiled
     )  # training and eval compiled nothing new
+
+
+def test_the_warmup_summary_says_what_was_compiled_for_a_card():
+    from grit_cli.rl.warmup import format_warmup
+
+    base = {"seconds": 10.0, "backend": "warp", "device": "cpu", "num_envs": 16, "env_build_s": 8.0,
+            "scene_cache": "/c/scenes/x.npz", "scene_cache_bytes": 2e6, "kernel_cache": "/c/warp",
+            "kernel_cache_bytes": 5e7, "kernel_cache_files": 351, "kernel_cache_new_files": 351,
+            "cache_dir": "/c"}  # fmt: skip
+    assert "sm_" not in format_warmup(base)
+    text = format_warmup({**base, "cuda_arch": 90, "cuda_arch_modules": 57, "cuda_arch_s": 263.0,
+                          "cuda_arch_errors": {"wp_ray": "NVRTC failed"}})  # fmt: skip
+    assert "for sm_90: 56 of 57 modules compiled in 263.0 s" in text

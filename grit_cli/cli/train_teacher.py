@@ -151,12 +151,11 @@ def register(app: typer.Typer) -> None:
         if cuda_arch is not None:
             from grit_cli.sim.warp_runtime import parse_cuda_arch
 
-            if not warmup_only:
-                raise GritError("--cuda-arch prepares a kernel cache: use it with --warmup-only")
             try:
                 arch = parse_cuda_arch(cuda_arch)
             except ValueError as e:
-                raise GritError(f"--cuda-arch: {e}") from None
+                raise GritError(f"--cuda-arch {e}") from None
+            backend = "warp" if backend == "auto" else backend  # the kernels to compile are warp's
         if split is not None and split not in ("train", "test", "all"):
             raise GritError(f"unknown --split '{split}': use train, test or all")
         overrides = []

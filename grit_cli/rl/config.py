@@ -147,8 +147,8 @@ class TrainTeacherOptions:
     cuda_arch: int | None = None
     """With warmup_only on the warp backend: also compile every kernel module the warm-up loaded for this
     CUDA architecture (90: H100 and H200) into the kernel cache, so that a machine without the card (a login
-    node, a laptop) prepares the cache a GPU job ships. The card still compiles the few modules whose variant
-    depends on the device (9 on an H200 for the 30-type scene, BENCHMARKS.md)."""
+    node, a laptop) prepares the cache a GPU job ships. The card still compiles the few modules launched
+    with a block size of their own (9 on an H200 for the 30-type scene, BENCHMARKS.md)."""
 
 
 def to_rsl_rl(cfg: TeacherConfig, run_name: str = "") -> dict[str, Any]:

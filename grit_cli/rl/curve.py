@@ -23,7 +23,8 @@ import numpy as np
 from grit_cli.rl.metrics import MetricsTable, read_metrics, window_means
 
 GROUPS = ("2-3", "4-5")
-ITERATION_WINDOW = 20  # --at-iter: success over the 20 iterations up to each count
+STEP_WINDOW = 0.1e6  # --at: success over the iterations of the 0.1 M steps up to each count
+ITERATION_WINDOW = 20  # --at-iter: over the 20 iterations up to each count
 # (title, overall column, per-group key, scale)
 PANELS = (
     ("success rate (%): lifted 5 cm, held 3 s", "train/success_rate", "success_rate", 100.0),
@@ -46,9 +47,9 @@ def smooth(y: np.ndarray, window: int) -> np.ndarray:
     return out
 
 
-X_AXES = {  # --x: metrics column, scale, axis label
-    "steps": ("env_steps", 1e6, "environment steps (millions)"),
-    "iterations": ("iteration", 1.0, "PPO iterations"),
+X_AXES = {  # --x: metrics column, scale, offset (a row's iteration is its index: +1 counts those done), label
+    "steps": ("env_steps", 1e6, 0.0, "environment steps (millions)"),
+    "iterations": ("iteration", 1.0, 1.0, "PPO iterations done"),
 }
 
 
@@ -63,11 +64,11 @@ def plot_curve(runs: list[Path], out: Path, window: int = 10, title: str = "", x
     fig, axes = plt.subplots(2, 3, figsize=(15, 7.5), constrained_layout=True)
     axes = axes.ravel()
     drawn = set()  # the panels some run has data for (runs older than a metric lack it)
+    x_key, x_scale, x_offset, x_label = X_AXES[x_axis]
     for run in runs:
         run = Path(run)
         m = read_metrics(run)
-        x_key, x_scale, _ = X_AXES[x_axis]
-        x = m[x_key] / x_scale + (1.0 if x_axis == "iterations" else 0.0)  # iterations done
+        x = m[x_key] / x_scale + x_offset
         color = None
         for ax, (_t, key, group_key, scale) in zip(axes, PANELS, strict=True):
             if key in m:
@@ -89,7 +90,7 @@ def plot_curve(runs: list[Path], out: Path, window: int = 10, title: str = "", x
                     for ax in axes[: len(PANELS)]:
                         ax.axvline(x[i - 1], color=color, linestyle=":", linewidth=0.8)
     for ax, (t, *_r) in zip(axes, PANELS, strict=True):
-        ax.set(xlabel=X_AXES[x_axis][2])
+        ax.set(xlabel=x_label)
         ax.set_title(f"{t}; mean of {window} iterations", fontsize=9)
         ax.grid(alpha=0.3)
         if ax not in drawn:
@@ -137,13 +138,15 @@ def benchmark_row(run: Path, window: int = 50) -> dict[str, float]:
 
 
 def success_at(
-    run: Path, at: list[float], width: float = 0.1e6, axis: str = "env_steps"
+    run: Path, at: list[float], width: float | None = None, axis: str = "env_steps"
 ) -> list[dict[str, float]]:
     """Success at equal samples, so that runs of different throughput compare: for each env-step count in
     `at`, the episode-weighted success over the iterations that end in the `width` steps before it,
     overall and per finger group (nan where the run has not reached that count). With axis="iteration",
     `at` and `width` count PPO iterations done instead (equal policy updates, whatever the batch)."""
     rows = MetricsTable.read(run).rows
+    if width is None:
+        width = ITERATION_WINDOW if axis == "iteration" else STEP_WINDOW
     pos = (lambda r: r["iteration"] + 1) if axis == "iteration" else (lambda r: r["env_steps"])
     out = []
     for x in at:
@@ -163,15 +166,12 @@ def success_at(
 def success_at_table(runs: list[Path], at: list[float], axis: str = "env_steps") -> str:
     """Markdown: one row per run, one column per sample count (or iteration count), success (2-3 / 4-5)."""
     pct = lambda x: "-" if not math.isfinite(x) else f"{100 * x:.1f}"  # noqa: E731
-    if axis == "iteration":
-        cols, width = [f"{x:g} iterations" for x in at], ITERATION_WINDOW
-    else:
-        cols, width = [f"{x / 1e6:g} M steps" for x in at], 0.1e6
+    cols = [f"{x:g} iterations" if axis == "iteration" else f"{x / 1e6:g} M steps" for x in at]
     head = "| run | " + " | ".join(cols) + " |\n|---" + "|---:" * len(at) + "|"
     lines = [head]
     for run in runs:
         cells = [f"{pct(r['success_rate'])} ({pct(r['success_2-3'])} / {pct(r['success_4-5'])})"
-                 for r in success_at(Path(run), at, width, axis)]  # fmt: skip
+                 for r in success_at(Path(run), at, axis=axis)]  # fmt: skip
         lines.append(f"| {Path(run).name} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -203,12 +203,12 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--out", type=Path, default=Path("curve.png"))
     p.add_argument("--window", type=int, default=10)
     p.add_argument("--title", default="")
-    p.add_argument("--table", action="store_true", help="print the benchmark rows (last 50 iterations)")
-    p.add_argument("--at", default="", help="success at these M env steps (comma-separated; 0.1 M windows)")
-    p.add_argument(
-        "--at-iter", default="", help="success at these PPO iteration counts (20-iteration windows)"
-    )
-    p.add_argument("--x", choices=tuple(X_AXES), default="steps", help="the figure's x axis")
+    what = p.add_mutually_exclusive_group()
+    what.add_argument("--table", action="store_true", help="print the benchmark rows (last 50 iterations)")
+    what.add_argument("--at", default="", help="success at these M env steps (0.1 M windows)")
+    what.add_argument("--at-iter", default="", help=f"success at these PPO iteration counts "
+                      f"({ITERATION_WINDOW}-iteration windows)")  # fmt: skip
+    p.add_argument("--x", choices=tuple(X_AXES), default="steps", help="the figure's x axis (with --out)")
     a = p.parse_args(argv)
     if a.at:
         print(success_at_table(a.runs, [float(x) * 1e6 for x in a.at.split(",")]))

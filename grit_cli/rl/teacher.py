@@ -173,6 +173,10 @@ def run_train_teacher(opts: TrainTeacherOptions) -> dict[str, Any]:
     dist = distributed.from_env()
     if not dist.is_main:
         console.mode.quiet, console.mode.json = True, False
+    if opts.cuda_arch is not None and not opts.warmup_only:
+        raise GritError("--cuda-arch prepares a kernel cache: use it with --warmup-only")
+    if opts.cuda_arch is not None and dist.world_size > 1:
+        raise GritError("--cuda-arch compiles one cache: run it in one process, not under torchrun")
     plan = plan_run(opts)
     if opts.cuda_arch is not None and plan.backend != "warp":
         raise GritError(

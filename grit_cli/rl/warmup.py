@@ -17,6 +17,7 @@ from typing import Any
 import torch
 
 from grit_cli import console, paths
+from grit_cli.errors import WorkFailed
 
 
 def _size(folder: Path | None) -> tuple[int, int]:
@@ -72,14 +73,18 @@ def warm_up(plan, cuda_arch: int | None = None) -> dict[str, Any]:
     phase("rays_s", "ray casts (the student's depth camera)")
     aot = {}
     if cuda_arch is not None:
-        modules, failed = warp_runtime.compile_loaded_for_arch(cuda_arch, warp_runtime.compile_threads())
+        modules, errors = warp_runtime.compile_loaded_for_arch(cuda_arch, warp_runtime.compile_threads())
         arch = f"sm_{cuda_arch}"
-        phase("cuda_arch_s", f"{modules - len(failed)} of {modules} kernel modules compiled for {arch}")
-        if failed:
-            console.warn(f"{len(failed)} modules did not compile for {arch} (the card compiles them at its "
-                         f"first launch): {', '.join(failed[:5])}")  # fmt: skip
-        aot = {"cuda_arch": cuda_arch, "cuda_arch_modules": modules, "cuda_arch_failed": failed}
-    seconds = sum(phases.values())  # the phases tile the warm-up: the last ends when the rays do
+        phase("cuda_arch_s", f"{modules - len(errors)} of {modules} kernel modules compiled for {arch}")
+        if modules == 0 or len(errors) == modules:
+            first = next(iter(errors.values()), "no module was loaded")
+            raise WorkFailed(f"no kernel module compiled for {arch}: {first}")
+        if errors:
+            name, message = next(iter(errors.items()))
+            console.warn(f"{len(errors)} of {modules} modules did not compile for {arch} (the card compiles "
+                         f"them at its first launch), e.g. {name}: {message}")  # fmt: skip
+        aot = {"cuda_arch": cuda_arch, "cuda_arch_modules": modules, "cuda_arch_errors": errors}
+    seconds = sum(phases.values())  # the phases tile the warm-up
     after = _size(kernels)
     scene = cache_file(scene_key(inputs.hand, inputs.objects, cfg.task.physics))
     return {
@@ -110,7 +115,7 @@ def format_warmup(s: dict[str, Any]) -> str:
     else:
         lines.append("warp kernels: none (the cpu backend compiles no kernels)")
     if "cuda_arch" in s:
-        done = s["cuda_arch_modules"] - len(s["cuda_arch_failed"])
+        done = s["cuda_arch_modules"] - len(s["cuda_arch_errors"])
         lines.append(f"for sm_{s['cuda_arch']}: {done} of {s['cuda_arch_modules']} modules compiled in "
                      f"{s['cuda_arch_s']:.1f} s, in the same cache")  # fmt: skip
     lines.append(

@@ -7,6 +7,7 @@ import functools
 import inspect
 import io
 import os
+import re
 import sys
 from concurrent.futures import Future, ThreadPoolExecutor
 
@@ -42,6 +43,11 @@ def init():
     if folder is not None:  # read by wp.init(); a version subfolder is added below it
         wp.config.kernel_cache_dir = str(folder)
     wp.config.log_level = wp.LOG_WARNING  # no per-module load lines (warp 1.19 has no config.quiet)
+    # a card's modules as cubins whatever its driver (warp picks PTX when the driver is newer than its
+    # toolkit, and then finds no cubin a cache prepared elsewhere holds); an arch NVRTC lacks gets PTX still.
+    # Not part of the module hashes, so a cache stays valid.
+    if wp.config.cuda_output is None:
+        wp.config.cuda_output = "cubin"
     with contextlib.redirect_stdout(io.StringIO()), _quiet_stderr():  # the banner goes to stdout
         wp.init()
     return wp
@@ -120,25 +126,41 @@ def compile_ahead(device, threads: int):
 
 
 def parse_cuda_arch(text: str) -> int:
-    """'90', 'sm_90' or 'sm90' -> 90."""
-    digits = text.strip().lower().removeprefix("sm").lstrip("_")
-    if not digits.isdigit() or not 30 <= int(digits) <= 200:
-        raise ValueError(f"not a CUDA architecture: {text!r} (e.g. 90 or sm_90 for H100 and H200)")
-    return int(digits)
+    """'90', 'sm_90' or 'sm90' -> 90, an architecture the NVRTC of warp's wheel compiles for."""
+    m = re.fullmatch(r"(?:sm_?)?(\d+)", text.strip().lower())
+    supported = ", ".join(map(str, sorted(_nvrtc_archs()))) or "none (this warp has no NVRTC)"
+    if m is None or int(m.group(1)) not in _nvrtc_archs():
+        raise ValueError(f"{text!r} is not a CUDA architecture warp compiles for: use one of {supported} "
+                         "(90: H100, H200)")  # fmt: skip
+    return int(m.group(1))
 
 
-def compile_loaded_for_arch(arch: int, threads: int) -> tuple[int, list[str]]:
+def _nvrtc_archs() -> set[int]:
+    init()
+    from warp._src import context
+
+    return set(context.runtime.nvrtc_supported_archs)
+
+
+def compile_loaded_for_arch(arch: int, threads: int) -> tuple[int, dict[str, str]]:
     """Compile every module this process has loaded (on any device) for CUDA `arch` into the kernel cache,
-    on a pool of `threads`; returns the number of modules and the names of those that failed.
+    on a pool of `threads`; returns the number of modules and {name: error} of those that failed.
 
-    Warp looks a module up on a card by the hash of its source and options, which do not depend on where
-    it was first loaded, so the cubins written here are what the card's first launch would have compiled
-    (NVRTC ships with warp's wheel and needs no GPU). A module whose kernels take device-dependent branches
-    loads a different variant on the card and compiles there."""
+    A card's launch at warp's default block size looks its module up by a hash of the source and options,
+    not of the device that first loaded it, so the cubins written here are what that launch would compile
+    (NVRTC ships with warp's wheel and needs no GPU). Launches with their own block size (mujoco_warp's
+    tiled Cholesky, broadphase and contact sort) hash differently, since the CPU runs every kernel with a
+    block of 1, and still compile on the card: 9 modules on an H200 for the 30-type scene (BENCHMARKS.md)."""
     wp = init()
     from warp._src import context
 
     modules = [m for m in list(context.user_modules.values()) if m.execs]
-    with ThreadPoolExecutor(max_workers=max(1, threads), thread_name_prefix="warp-aot") as pool:
+    pool = ThreadPoolExecutor(max_workers=max(1, threads), thread_name_prefix="warp-aot")
+    try:
         futures = {m.name: pool.submit(wp.compile_aot_module, m, arch=arch) for m in modules}
-    return len(modules), [name for name, f in futures.items() if f.exception() is not None]
+        errors = {name: str(f.exception()) for name, f in futures.items() if f.exception() is not None}
+    except BaseException:  # Ctrl-C: drop the queued builds instead of waiting for them
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
+    return len(modules), errors
