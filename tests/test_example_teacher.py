@@ -50,9 +50,20 @@ def test_the_example_teacher_lifts_the_brick(brick: Path, menagerie_root: Path, 
     assert s["precision"] > 0.8  # the lifts use the template's links
 
 
-def test_the_30_type_example_lifts_the_mug_with_both_groups(mug: Path, menagerie_root: Path, tmp_path: Path):
+# Each 30-type example on this build of the mug (AMD EPYC), 30 types x 8 approach directions x 1 trial; the
+# bounds sit about 3 binomial standard errors below, since another CPU rounds contacts differently:
+# teacher_cpu_ycb6_all30 (2026-12-21): 47.5 % (2-3 39.6 % of 96, 4-5 52.8 % of 144), 29 of the 30 types
+# (not ventral); teacher_gpu_ycb30_all30 (2026-12-24): 62.9 % (2-3 45.8 %, 4-5 74.3 %), every one of the 30
+MUG_BOUNDS = [(EXAMPLE_ALL30, 0.38, 0.25, 0.40, 25), (EXAMPLE_GPU, 0.53, 0.30, 0.62, 27)]
+
+
+@pytest.mark.parametrize(("example", "success", "two_three", "four_five", "types"), MUG_BOUNDS,
+                         ids=[b[0].name for b in MUG_BOUNDS])  # fmt: skip
+def test_the_30_type_examples_lift_the_mug_with_both_groups(
+    mug: Path, menagerie_root: Path, tmp_path: Path, example, success, two_three, four_five, types
+):
     r = run_grit(
-        "eval", str(EXAMPLE_ALL30), "--objects", str(mug), "--taxonomy", "all", "--set", "protocol.trials=1",
+        "eval", str(example), "--objects", str(mug), "--taxonomy", "all", "--set", "protocol.trials=1",
         "--device", "cpu", "--backend", "cpu", "--num-envs", "240", "--out", str(tmp_path / "eval"), "--json",
         "--quiet", cwd=ROOT, env={"MENAGERIE_ROOT": str(menagerie_root)},
     )  # fmt: skip
@@ -60,33 +71,10 @@ def test_the_30_type_example_lifts_the_mug_with_both_groups(mug: Path, menagerie
     s = json.loads(r.stdout)
     assert s["trials"] == 240  # 30 types x 8 approach directions x 1 trial
     groups = s["finger_groups"]
-    # measured on this build of the mug (2026-12-21, AMD EPYC): 47.5 % (2-3 39.6 % of 96, 4-5 52.8 % of
-    # 144), 29 of the 30 types lifting it at least once (not ventral). The bounds sit about 3 binomial
-    # standard errors below, since another CPU rounds contacts differently.
-    assert s["success"] >= 0.38, s["success"]
-    assert groups["2-3"]["success"] >= 0.25 and groups["4-5"]["success"] >= 0.40, groups
+    assert s["success"] >= success, s["success"]
+    assert groups["2-3"]["success"] >= two_three and groups["4-5"]["success"] >= four_five, groups
     lifting = [t for t, v in s["by_taxonomy"].items() if v["success"] > 0]
-    assert len(lifting) >= 25, sorted(set(s["by_taxonomy"]) - set(lifting))
-    assert s["failed"] == 0
-
-
-def test_the_gpu_example_lifts_the_mug_with_every_type(mug: Path, menagerie_root: Path, tmp_path: Path):
-    r = run_grit(
-        "eval", str(EXAMPLE_GPU), "--objects", str(mug), "--taxonomy", "all", "--set", "protocol.trials=1",
-        "--device", "cpu", "--backend", "cpu", "--num-envs", "240", "--out", str(tmp_path / "eval"), "--json",
-        "--quiet", cwd=ROOT, env={"MENAGERIE_ROOT": str(menagerie_root)},
-    )  # fmt: skip
-    assert r.returncode == 0, r.stderr[-2000:]
-    s = json.loads(r.stdout)
-    assert s["trials"] == 240
-    groups = s["finger_groups"]
-    # measured on this build of the mug (2026-12-24, AMD EPYC): 62.9 % (2-3 45.8 % of 96, 4-5 74.3 % of 144),
-    # every one of the 30 types lifting it at least once; the bounds sit about 3 binomial standard errors
-    # below
-    assert s["success"] >= 0.53, s["success"]
-    assert groups["2-3"]["success"] >= 0.30 and groups["4-5"]["success"] >= 0.62, groups
-    lifting = [t for t, v in s["by_taxonomy"].items() if v["success"] > 0]
-    assert len(lifting) >= 27, sorted(set(s["by_taxonomy"]) - set(lifting))
+    assert len(lifting) >= types, sorted(set(s["by_taxonomy"]) - set(lifting))
     assert s["failed"] == 0
 
 

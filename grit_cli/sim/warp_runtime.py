@@ -128,8 +128,9 @@ def compile_ahead(device, threads: int):
 def parse_cuda_arch(text: str) -> int:
     """'90', 'sm_90' or 'sm90' -> 90, an architecture the NVRTC of warp's wheel compiles for."""
     m = re.fullmatch(r"(?:sm_?)?(\d+)", text.strip().lower())
-    supported = ", ".join(map(str, sorted(_nvrtc_archs()))) or "none (this warp has no NVRTC)"
-    if m is None or int(m.group(1)) not in _nvrtc_archs():
+    archs = _nvrtc_archs()
+    if m is None or int(m.group(1)) not in archs:
+        supported = ", ".join(map(str, sorted(archs))) or "none (this warp has no NVRTC)"
         raise ValueError(f"{text!r} is not a CUDA architecture warp compiles for: use one of {supported} "
                          "(90: H100, H200)")  # fmt: skip
     return int(m.group(1))
