@@ -61,6 +61,19 @@ def compile_threads() -> int:
 
 
 @contextlib.contextmanager
+def _compile_pool(threads: int, name: str):
+    """A thread pool for module builds; leaving the block waits for them, and an error in it (Ctrl-C)
+    drops the queued builds instead of waiting for them."""
+    pool = ThreadPoolExecutor(max_workers=max(1, threads), thread_name_prefix=name)
+    try:
+        yield pool
+    except BaseException:
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
+
+
+@contextlib.contextmanager
 def compile_ahead(device, threads: int):
     """Run the block as a dry run that compiles: each warp launch in it loads its kernel's module (compiled,
     or read from the kernel cache) on a pool of `threads`, and executes nothing; a conditional loop runs
@@ -78,7 +91,6 @@ def compile_ahead(device, threads: int):
     real = {name: getattr(wp, name) for name in ("launch", "launch_tiled", "capture_while", "capture_if")}
     signature = inspect.signature(real["launch"])
     seen: dict[tuple, tuple[object, Future]] = {}
-    pool = ThreadPoolExecutor(max_workers=max(1, threads), thread_name_prefix="warp-compile")
 
     def launch(*args, **kwargs):
         bound = signature.bind(*args, **kwargs)
@@ -111,15 +123,11 @@ def compile_ahead(device, threads: int):
     for name, fn in patched.items():
         setattr(wp, name, fn)
     try:
-        with wp.ScopedDevice(device):
+        with _compile_pool(threads, "warp-compile") as pool, wp.ScopedDevice(device):
             yield
-    except BaseException:
-        pool.shutdown(wait=True, cancel_futures=True)
-        raise
     finally:
         for name, fn in real.items():
             setattr(wp, name, fn)
-        pool.shutdown(wait=True)
     for module, future in seen.values():
         if future.exception() is not None:  # warp keeps a failed build's error: clear it, the real launch
             module.mark_modified()  # retries (and reports) the build
@@ -156,12 +164,7 @@ def compile_loaded_for_arch(arch: int, threads: int) -> tuple[int, dict[str, str
     from warp._src import context
 
     modules = [m for m in list(context.user_modules.values()) if m.execs]
-    pool = ThreadPoolExecutor(max_workers=max(1, threads), thread_name_prefix="warp-aot")
-    try:
+    with _compile_pool(threads, "warp-aot") as pool:
         futures = {m.name: pool.submit(wp.compile_aot_module, m, arch=arch) for m in modules}
-        errors = {name: str(f.exception()) for name, f in futures.items() if f.exception() is not None}
-    except BaseException:  # Ctrl-C: drop the queued builds instead of waiting for them
-        pool.shutdown(wait=True, cancel_futures=True)
-        raise
-    pool.shutdown(wait=True)
+    errors = {name: str(f.exception()) for name, f in futures.items() if f.exception() is not None}
     return len(modules), errors
