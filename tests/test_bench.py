@@ -25,6 +25,11 @@ def test_bench_env_reports_env_and_bare_physics_and_writes_a_profile(tiny_ycb_se
         assert row["env_physics_steps_per_s"] == pytest.approx(nsub * row["env_steps_per_s"])
         assert row["ratio"] == pytest.approx(row["env_physics_steps_per_s"] / row["bare_physics_steps_per_s"])
         assert 0 < row["physics_share"] <= 1 and row["bare_held_physics_steps_per_s"] > 0
+        top = row["profile_top"]  # the ops that cost most, in the JSON too (a GPU call brings back few files)
+        assert 0 < len(top) <= 15 and all(t["calls_per_step"] > 0 and t["self_ms_per_step"] >= 0 for t in top)
+        ms = [t["self_ms_per_step"] for t in top]
+        assert ms == sorted(ms, reverse=True)
+        assert any(t["op"].startswith("aten::") for t in top)
     ops = (prof / "env_3.ops.txt").read_text()
     assert "aten::" in ops and "Self CPU" in ops
     trace = json.loads((prof / "env_3.trace.json").read_text())

@@ -136,8 +136,9 @@ def bench_one(env, steps: int, warmup: int) -> dict[str, float]:
     }
 
 
-def profile_env(env, steps: int, folder: Path) -> Path:
-    """Profile `steps` env steps (untimed); write the trace and the op table, return the table's path."""
+def profile_env(env, steps: int, folder: Path, top: int = 15) -> tuple[Path, list[dict]]:
+    """Profile `steps` env steps (untimed); write the trace and the op table. Returns the table's path and
+    its `top` ops by self device time (CPU time without a GPU), small enough to travel in the JSON rows."""
     from torch.profiler import ProfilerActivity, profile
 
     from grit_cli.artifacts import atomic_path, write_text_atomic
@@ -151,9 +152,19 @@ def profile_env(env, steps: int, folder: Path) -> Path:
     with atomic_path(stem.with_suffix(".trace.json")) as tmp:
         prof.export_chrome_trace(str(tmp))
     key = "self_cuda_time_total" if cuda else "self_cpu_time_total"
+    averages = prof.key_averages()
     ops = stem.with_suffix(".ops.txt")
-    write_text_atomic(ops, prof.key_averages().table(sort_by=key, row_limit=40) + "\n")
-    return ops
+    write_text_atomic(ops, averages.table(sort_by=key, row_limit=40) + "\n")
+
+    def self_us(e) -> float:  # torch names the device total self_device_time_total, formerly ..._cuda_...
+        if not cuda:
+            return e.self_cpu_time_total
+        return getattr(e, "self_device_time_total", None) or getattr(e, "self_cuda_time_total", 0.0)
+
+    ranked = sorted(averages, key=self_us, reverse=True)[:top]
+    ms = 1e3 * steps  # profiler times are in us; per env step in ms
+    rows = [dict(op=e.key, calls_per_step=e.count / steps, self_ms_per_step=self_us(e) / ms) for e in ranked]
+    return ops, rows
 
 
 def run_env_bench(opts: EnvBenchOptions) -> list[dict[str, float]]:
@@ -172,7 +183,8 @@ def run_env_bench(opts: EnvBenchOptions) -> list[dict[str, float]]:
         row = bench_one(env, opts.steps, opts.warmup)
         row.update(backend=opts.backend, device=device, build_s=build)
         if opts.profile is not None:
-            row["profile"] = str(profile_env(env, opts.steps, opts.profile))
+            path, row["profile_top"] = profile_env(env, opts.steps, opts.profile)
+            row["profile"] = str(path)
         rows.append(row)
         console.log(
             f"  env {row['env_steps_per_s']:,.0f} steps/s "
