@@ -203,11 +203,12 @@ def test_the_policy_loads_for_inference_and_drives_the_env(tiny_run):
 def test_learning_curve_png(tiny_run, tmp_path: Path):
     from PIL import Image
 
-    from grit_cli.rl.curve import plot_curve
+    from grit_cli.rl.curve import X_AXES, plot_curve
 
     _, run, _ = tiny_run
-    png = plot_curve([run], tmp_path / "curve.png", window=2)
-    assert Image.open(png).size[0] > 600
+    for x in X_AXES:  # env steps, iterations, training time
+        png = plot_curve([run], tmp_path / f"curve_{x}.png", window=2, x_axis=x)
+        assert Image.open(png).size[0] > 600
 
 
 def test_resume_continues_iterations_optimizer_and_normalizer(tiny_run, object_set: Path, tmp_path: Path):

@@ -4,6 +4,7 @@
     python -m grit_cli.rl.curve runs/a runs/b --table        # BENCHMARKS.md rows (last 50 iterations)
     python -m grit_cli.rl.curve runs/a runs/b --at 0.5,1,1.5  # success at equal samples (M env steps)
     python -m grit_cli.rl.curve runs/cpu runs/gpu --at-iter 100,200,300 --x iterations  # at equal updates
+    python -m grit_cli.rl.curve runs/a runs/b --x time --out t.png   # at equal training time
 
 The figure: success rate and episode return against environment steps, then success, lift height,
 alpha_mimic, r_o and squeeze (the engaged links' opposing force when the lift starts) per finger group
@@ -50,12 +51,13 @@ def smooth(y: np.ndarray, window: int) -> np.ndarray:
 X_AXES = {  # --x: metrics column, scale, offset (a row's iteration is its index: +1 counts those done), label
     "steps": ("env_steps", 1e6, 0.0, "environment steps (millions)"),
     "iterations": ("iteration", 1.0, 1.0, "PPO iterations done"),
+    "time": ("time_s", 60.0, 0.0, "training time (minutes, summed over resumes)"),
 }
 
 
 def plot_curve(runs: list[Path], out: Path, window: int = 10, title: str = "", x_axis: str = "steps") -> Path:
-    """Write a PNG of each run's learning curves (PANELS) against env steps or PPO iterations (`x_axis`):
-    iterations compare runs of different batch sizes (a CPU and a GPU run) at equal policy updates."""
+    """Write a PNG of each run's learning curves (PANELS) against env steps, PPO iterations or training time
+    (`x_axis`): iterations compare runs of different batches at equal policy updates, time at equal budget."""
     import matplotlib
 
     matplotlib.use("Agg")
