@@ -151,19 +151,15 @@ def profile_env(env, steps: int, folder: Path, top: int = 15) -> tuple[Path, lis
     stem = folder / f"env_{env.num_envs}"
     with atomic_path(stem.with_suffix(".trace.json")) as tmp:
         prof.export_chrome_trace(str(tmp))
-    key = "self_cuda_time_total" if cuda else "self_cpu_time_total"
+    key = "self_device_time_total" if cuda else "self_cpu_time_total"
     averages = prof.key_averages()
     ops = stem.with_suffix(".ops.txt")
     write_text_atomic(ops, averages.table(sort_by=key, row_limit=40) + "\n")
-
-    def self_us(e) -> float:  # torch names the device total self_device_time_total, formerly ..._cuda_...
-        if not cuda:
-            return e.self_cpu_time_total
-        return getattr(e, "self_device_time_total", None) or getattr(e, "self_cuda_time_total", 0.0)
-
-    ranked = sorted(averages, key=self_us, reverse=True)[:top]
+    ranked = sorted(averages, key=lambda e: getattr(e, key), reverse=True)[:top]  # the table's order
     ms = 1e3 * steps  # profiler times are in us; per env step in ms
-    rows = [dict(op=e.key, calls_per_step=e.count / steps, self_ms_per_step=self_us(e) / ms) for e in ranked]
+    rows = [
+        dict(op=e.key, calls_per_step=e.count / steps, self_ms_per_step=getattr(e, key) / ms) for e in ranked
+    ]
     return ops, rows
 
 
