@@ -14,6 +14,7 @@ def test_bench_env_reports_env_and_bare_physics_and_writes_a_profile(tiny_ycb_se
     r = run_grit(
         "bench", "env", "--objects", str(tiny_ycb_set), "--backend", "cpu", "--num-envs", "2,3",
         "--steps", "2", "--out", str(out), "--profile", str(prof), "-q",
+        "--set", "physics.solver_iterations=10",
         env={"MENAGERIE_ROOT": str(menagerie_root)},
     )  # fmt: skip
     assert r.returncode == 0, r.stderr
@@ -22,6 +23,7 @@ def test_bench_env_reports_env_and_bare_physics_and_writes_a_profile(tiny_ycb_se
     nsub = TaskConfig().nsubsteps  # 5 at the defaults
     for row in rows:
         assert row["backend"] == "cpu" and row["nsubsteps"] == nsub and row["failed_worlds"] == 0
+        assert row["set"] == ["physics.solver_iterations=10"]  # variants stay apart in the JSON
         assert row["env_physics_steps_per_s"] == pytest.approx(nsub * row["env_steps_per_s"])
         assert row["ratio"] == pytest.approx(row["env_physics_steps_per_s"] / row["bare_physics_steps_per_s"])
         assert 0 < row["physics_share"] <= 1 and row["bare_held_physics_steps_per_s"] > 0
@@ -34,11 +36,11 @@ def test_bench_env_reports_env_and_bare_physics_and_writes_a_profile(tiny_ycb_se
     assert "aten::" in ops and "Self CPU" in ops
     trace = json.loads((prof / "env_3.trace.json").read_text())
     assert any(e.get("name", "").startswith("aten::") for e in trace["traceEvents"])
-    assert "| cpu |" in r.stdout
+    assert "| cpu |" in r.stdout and "| physics.solver_iterations=10 |" in r.stdout
 
 
 def test_bench_env_rejects_bad_world_counts(tmp_path):
-    for args in (["--num-envs", "8,x"], ["--num-envs", "0"], ["--steps", "0"]):
+    for args in (["--num-envs", "8,x"], ["--num-envs", "0"], ["--steps", "0"], ["--set", "physics.nope=1"]):
         r = run_grit("bench", "env", "--backend", "cpu", *args)
         assert r.returncode == 2, (args, r.stderr)
         assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr

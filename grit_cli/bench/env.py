@@ -26,6 +26,7 @@ from grit_cli import console
 from grit_cli.config import positive
 from grit_cli.hands import DEFAULT_HAND
 from grit_cli.sim.backend import WRITE_FIELDS
+from grit_cli.task.config import TaskConfig
 
 
 @dataclasses.dataclass(frozen=True)
@@ -42,6 +43,9 @@ class EnvBenchOptions:
     warmup: int = 5
     profile: Path | None = None
     """Folder for a torch profiler trace and op table per world count (untimed pass)."""
+    task: TaskConfig = dataclasses.field(default_factory=TaskConfig)
+    overrides: tuple[str, ...] = ()
+    """The --set keys that made `task`, copied into every row to tell variants apart."""
 
 
 def _sync(device: torch.device) -> None:
@@ -174,10 +178,12 @@ def run_env_bench(opts: EnvBenchOptions) -> list[dict[str, float]]:
     for n in opts.num_envs:
         console.log(f"bench env: {opts.backend} on {device}, {n} worlds, {len(objects)} objects")
         t0 = time.perf_counter()
-        env = GraspEnv(hand, templates, objects, num_envs=n, backend=opts.backend, device=opts.device)
+        env = GraspEnv(
+            hand, templates, objects, opts.task, num_envs=n, backend=opts.backend, device=opts.device
+        )
         build = time.perf_counter() - t0
         row = bench_one(env, opts.steps, opts.warmup)
-        row.update(backend=opts.backend, device=device, build_s=build)
+        row.update(backend=opts.backend, device=device, build_s=build, set=list(opts.overrides))
         if opts.profile is not None:
             path, row["profile_top"] = profile_env(env, opts.steps, opts.profile)
             row["profile"] = str(path)
@@ -197,14 +203,15 @@ def run_env_bench(opts: EnvBenchOptions) -> list[dict[str, float]]:
 def table(rows: list[dict[str, float]]) -> str:
     head = (
         "| backend | device | worlds | env steps/s | env physics steps/s | bare physics steps/s, same steps "
-        "| env/bare | physics share of the env step | bare, held controls |"
+        "| env/bare | physics share of the env step | bare, held controls | --set |"
     )
-    lines = [head, "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
+    lines = [head, "|---|---|---:|---:|---:|---:|---:|---:|---:|---|"]
     for r in rows:
         lines.append(
             f"| {r['backend']} | {r['device']} | {r['num_envs']} | {r['env_steps_per_s']:,.0f} | "
             f"{r['env_physics_steps_per_s']:,.0f} | {r['bare_physics_steps_per_s']:,.0f} | "
             f"{r['ratio']:.2f} | "
-            f"{r['physics_share']:.2f} | {r['bare_held_physics_steps_per_s']:,.0f} |"
+            f"{r['physics_share']:.2f} | {r['bare_held_physics_steps_per_s']:,.0f} | "
+            f"{' '.join(r.get('set') or ()) or '-'} |"
         )
     return "\n".join(lines)

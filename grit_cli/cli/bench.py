@@ -17,7 +17,7 @@ def register(app: typer.Typer) -> None:
     app.add_typer(bench, name="bench")
 
     @bench.command("env")
-    @shared_options("quiet", "json", "debug")
+    @shared_options("set_", "quiet", "json", "debug")
     def env(
         objects: Annotated[str, typer.Option(help="Object set: a name under objects/ or a folder.")] = "ycb",
         backend: Annotated[str, typer.Option(help="warp (MuJoCo Warp) or cpu (mujoco.batch).")] = "warp",
@@ -31,10 +31,14 @@ def register(app: typer.Typer) -> None:
         ] = None,
         shared: Shared = Shared(),
     ) -> None:
-        """Environment steps/s beside the bare physics step of the same model, per world count."""
+        """Environment steps/s beside the bare physics step of the same model, per world count.
+
+        --set takes task keys (e.g. physics.solver_iterations=10), as in train-teacher's task.* section.
+        """
         from grit_cli.artifacts import write_json_atomic
         from grit_cli.bench.env import EnvBenchOptions, run_env_bench, table
         from grit_cli.rl.distributed import Dist, resolve_device
+        from grit_cli.task.config import TaskConfig
 
         paths.check_file_out(out, "--out")
         if backend not in ("warp", "cpu"):
@@ -45,9 +49,11 @@ def register(app: typer.Typer) -> None:
             raise GritError(f"--num-envs must be comma-separated integers, not '{num_envs}'") from None
         if not counts or min(counts) < 1 or steps < 1:
             raise GritError("--num-envs needs world counts of at least 1 and --steps at least 1")
+        task = shared.resolve(TaskConfig)
         device = resolve_device(device, Dist())
         rows = run_env_bench(EnvBenchOptions(objects=objects, backend=backend, device=device, num_envs=counts,
-                                             steps=steps, profile=profile))  # fmt: skip
+                                             steps=steps, profile=profile, task=task,
+                                             overrides=shared.overrides))  # fmt: skip
         if out:
             write_json_atomic(out, rows)
         console.result({"rows": rows}, table(rows))
