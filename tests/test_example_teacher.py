@@ -53,8 +53,9 @@ def test_the_example_teacher_lifts_the_brick(brick: Path, menagerie_root: Path, 
 # Each 30-type example on this build of the mug (AMD EPYC), 30 types x 8 approach directions x 1 trial; the
 # bounds sit about 3 binomial standard errors below, since another CPU rounds contacts differently:
 # teacher_cpu_ycb6_all30 (2026-12-21): 47.5 % (2-3 39.6 % of 96, 4-5 52.8 % of 144), 29 of the 30 types
-# (not ventral); teacher_gpu_ycb30_all30 (2026-12-24): 62.9 % (2-3 45.8 %, 4-5 74.3 %), every one of the 30
-MUG_BOUNDS = [(EXAMPLE_ALL30, 0.38, 0.25, 0.40, 25), (EXAMPLE_GPU, 0.53, 0.30, 0.62, 27)]
+# (not ventral); teacher_gpu_ycb30_all30 (2026-12-24, 24 minutes on the card): 68.8 % (2-3 57.3 %,
+# 4-5 76.4 %), 29 of the 30 (not adduction grip)
+MUG_BOUNDS = [(EXAMPLE_ALL30, 0.38, 0.25, 0.40, 25), (EXAMPLE_GPU, 0.60, 0.42, 0.66, 27)]
 
 
 @pytest.mark.parametrize(("example", "success", "two_three", "four_five", "types"), MUG_BOUNDS,

@@ -75,3 +75,22 @@ def test_link_distances_bps_x_rel_and_approach_match_trimesh_with_rotated_object
         np.testing.assert_allclose(ft.x_rel[w].numpy(), obj_pos[w] - pads[w, 0], atol=1e-6)
         np.testing.assert_allclose(ft.d_w[w].numpy(), rot_w[:, 2], atol=1e-6)
     assert torch.allclose(ft.d_w, quat_apply(s.wrist_quat, palm_normal.expand(W, -1)))
+
+
+def test_the_warp_grid_kernel_matches_the_torch_lookup_inside_and_outside_the_grids():
+    """The one-kernel look-up (grid_warp) against GridSet's torch reference, on resampled grids."""
+    a, b = box_asset("a", "other", SIZE, res=48), box_asset("b", "other", (0.03, 0.12, 0.05), res=40)
+    g = [o.grid for o in (a, b)]
+    args = ([x.origin for x in g], [x.spacing for x in g], [x.distance for x in g], [x.closest for x in g])
+    ref, fast = GridSet(*args, device="cpu", kernel="torch"), GridSet(*args, device="cpu", kernel="warp")
+    rng = np.random.default_rng(3)
+    W, P = 5, 40
+    obj = torch.as_tensor(rng.integers(0, 2, W))
+    # points near the surfaces, inside the grids and outside them (clamped to the box)
+    p = torch.as_tensor(rng.uniform(-0.07, 0.07, (W, P, 3)), dtype=torch.float32)
+    p[:, :4] = ref.upper[obj][:, None]  # the upper corner: the last cell, weight 1 on its far side
+    d_ref, c_ref = ref.query(obj, p)
+    d, c = fast.query(obj, p)
+    assert d.shape == (W, P) and c.shape == (W, P, 3)
+    assert torch.allclose(d, d_ref, atol=1e-6) and torch.allclose(c, c_ref, atol=1e-6)
+    assert (d_ref > 0.05).any() and (d_ref < 0.01).any()  # both regimes were queried

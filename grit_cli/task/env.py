@@ -157,6 +157,7 @@ class GraspEnv:
         self.grids = GridSet(
             [o.grid.origin for o in self.objects], [o.grid.spacing for o in self.objects],
             [o.grid.distance for o in self.objects], [o.grid.closest for o in self.objects], dev,
+            kernel=self.cfg.obs.grid_kernel,
         )  # fmt: skip
         oc = self.cfg.obs
         use_bps = oc.bps and oc.kind == "grit"  # the baselines' observations have no BPS

@@ -79,8 +79,11 @@ class GridSet:
     box, and the distance grows by the distance to the box (so it stays a close upper bound).
     """
 
-    def __init__(self, origin, spacing, distance, closest, device):
-        """origin (3,), spacing and grids (X, Y, Z) / (X, Y, Z, 3) per object; resampled to one shape."""
+    def __init__(self, origin, spacing, distance, closest, device, kernel: str = "torch"):
+        """origin (3,), spacing and grids (X, Y, Z) / (X, Y, Z, 3) per object; resampled to one shape.
+
+        kernel: "torch", or "warp" (`grid_warp`: the same look-up in one kernel).
+        """
         import torch.nn.functional as F
 
         shape = np.max([np.shape(d) for d in distance], axis=0)
@@ -106,9 +109,16 @@ class GridSet:
         self.values = torch.stack(vols).permute(0, 2, 3, 4, 1).reshape(-1, 4).to(device)
         self.cells = int(np.prod(shape))
         self.upper = self.origin + self.spacing * (self.shape - 1).float()
+        self._warp = None
+        if kernel == "warp":
+            from grit_cli.task.grid_warp import WarpGridQuery
+
+            self._warp = WarpGridQuery(self.values, self.origin, self.spacing, self.dims)
 
     def query(self, obj: torch.Tensor, p: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Distance (W, P) and closest surface point (W, P, 3) for points p (W, P, 3) in object frames."""
+        if self._warp is not None:
+            return self._warp(obj, p)
         lo, hi = self.origin[obj][:, None], self.upper[obj][:, None]
         pc = torch.minimum(torch.maximum(p, lo), hi)
         outside = (p - pc).norm(dim=-1)
