@@ -1,6 +1,6 @@
 """GridSet's trilinear look-up as one warp kernel, for the card.
 
-On a GPU, torch spends most of the environment's own step time in this look-up at 8k-32k worlds: eight
+On a GPU at 32,768 worlds, torch spent most of the environment's own step time in this look-up: eight
 gathers of random 16-byte grid rows per query, each followed by full passes over (W, P, 4) temporaries
 (BENCHMARKS.md, the 32,768-world profile). One thread per point reads its cell's eight corners, which lie
 next to one another, and writes the result once. `GridSet.query` (torch) is the reference it must match.
