@@ -38,8 +38,7 @@ def _state(pads, obj_pos, obj_quat, wrist_quat) -> GraspState:
 def test_link_distances_bps_x_rel_and_approach_match_trimesh_with_rotated_object_and_wrist(res):
     a, b = box_asset("a", "other", SIZE, res=48), box_asset("b", "other", SIZE, res=res)
     g = [o.grid for o in (a, b)]
-    grids = GridSet([x.origin for x in g], [x.spacing for x in g], [x.distance for x in g],
-                    [x.closest for x in g], device="cpu")  # fmt: skip
+    grids = GridSet.of(g, device="cpu")
     rng = np.random.default_rng(0)
     W, L = 2, 6
     obj_quat = np.stack([_quat([1, 2, 3], 40), _quat([0, 1, 0], -70)])
@@ -81,8 +80,7 @@ def test_the_warp_grid_kernel_matches_the_torch_lookup_inside_and_outside_the_gr
     """The one-kernel look-up (grid_warp) against GridSet's torch reference, on resampled grids."""
     a, b = box_asset("a", "other", SIZE, res=48), box_asset("b", "other", (0.03, 0.12, 0.05), res=40)
     g = [o.grid for o in (a, b)]
-    args = ([x.origin for x in g], [x.spacing for x in g], [x.distance for x in g], [x.closest for x in g])
-    ref, fast = GridSet(*args, device="cpu", kernel="torch"), GridSet(*args, device="cpu", kernel="warp")
+    ref, fast = GridSet.of(g, device="cpu", kernel="torch"), GridSet.of(g, device="cpu", kernel="warp")
     rng = np.random.default_rng(3)
     W, P = 5, 40
     obj = torch.as_tensor(rng.integers(0, 2, W))

@@ -9,24 +9,22 @@ the 128 basis points), random objects and points around them, and the largest di
 from __future__ import annotations
 
 import argparse
-import json
 import time
 
 import torch
 
+from grit_cli.bench.env import _sync
 from grit_cli.hands import DEFAULT_HAND
 from grit_cli.task.geometry import GridSet
 
 
 def _time(fn, reps: int, device: torch.device) -> float:
     fn()
-    if device.type == "cuda":
-        torch.cuda.synchronize(device)
+    _sync(device)
     t0 = time.perf_counter()
     for _ in range(reps):
         fn()
-    if device.type == "cuda":
-        torch.cuda.synchronize(device)
+    _sync(device)
     return (time.perf_counter() - t0) / reps * 1e3
 
 
@@ -35,9 +33,7 @@ def run(objects: str, device: str, counts: list[int], points: int, reps: int) ->
 
     objs = load_inputs(DEFAULT_HAND, objects).objects
     dev = torch.device(device)
-    args = ([o.grid.origin for o in objs], [o.grid.spacing for o in objs],
-            [o.grid.distance for o in objs], [o.grid.closest for o in objs], dev)  # fmt: skip
-    grids = {k: GridSet(*args, kernel=k) for k in ("torch", "warp")}
+    grids = {k: GridSet.of([o.grid for o in objs], dev, kernel=k) for k in ("torch", "warp")}
     g = torch.Generator(device=dev).manual_seed(0)
     rows = []
     for W in counts:
@@ -64,8 +60,9 @@ def main() -> None:
     a = ap.parse_args()
     rows = run(a.objects, a.device, [int(x) for x in a.num_envs.split(",")], a.points, a.reps)
     if a.out:
-        with open(a.out, "w") as f:
-            json.dump(rows, f, indent=1)
+        from grit_cli.artifacts import write_json_atomic
+
+        write_json_atomic(a.out, rows)
 
 
 if __name__ == "__main__":

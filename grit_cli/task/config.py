@@ -134,8 +134,9 @@ class ObservationConfig:
     force_scale: float = positive(5.0)
     """Contact forces are observed as log1p(f / force_scale)."""
     grid_kernel: Literal["warp", "torch"] = "warp"
-    """How the object grids (d_hand, BPS) are looked up: one warp kernel, or torch's gathers (the reference;
-    the same values to float rounding, 3-38x slower; `python -m grit_cli.bench.grid`)."""
+    """How the object grids (d_hand, BPS) are looked up: one warp kernel, or torch's gathers (the reference,
+    the same values to float rounding; about 3x slower per query at 128 worlds on a 2-core CPU, BENCHMARKS.md;
+    `python -m grit_cli.bench.grid`)."""
     phase: bool = False
     """Append the episode phase to the actor's observation (grit only): the grasp phase's elapsed
     fraction and the lift's. Without it the actor infers the lift from the wrist's motion. Off by

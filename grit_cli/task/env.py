@@ -154,11 +154,7 @@ class GraspEnv:
             self.world_object
         ]
         self.centroid = t([np.mean(o.surface_points, axis=0) for o in self.objects])[self.world_object]
-        self.grids = GridSet(
-            [o.grid.origin for o in self.objects], [o.grid.spacing for o in self.objects],
-            [o.grid.distance for o in self.objects], [o.grid.closest for o in self.objects], dev,
-            kernel=self.cfg.obs.grid_kernel,
-        )  # fmt: skip
+        self.grids = GridSet.of([o.grid for o in self.objects], dev, kernel=self.cfg.obs.grid_kernel)
         oc = self.cfg.obs
         use_bps = oc.bps and oc.kind == "grit"  # the baselines' observations have no BPS
         self.basis = basis_points(oc.bps_points, oc.bps_radius).to(dev) if use_bps else None

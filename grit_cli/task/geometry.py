@@ -115,6 +115,12 @@ class GridSet:
 
             self._warp = WarpGridQuery(self.values, self.origin, self.spacing, self.dims)
 
+    @classmethod
+    def of(cls, grids, device, kernel: str = "torch") -> GridSet:
+        """The set of objects' grids (each with origin, spacing, distance and closest: an asset's `grid`)."""
+        return cls([g.origin for g in grids], [g.spacing for g in grids], [g.distance for g in grids],
+                   [g.closest for g in grids], device, kernel)  # fmt: skip
+
     def query(self, obj: torch.Tensor, p: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Distance (W, P) and closest surface point (W, P, 3) for points p (W, P, 3) in object frames."""
         if self._warp is not None:
