@@ -27,6 +27,7 @@ from grit_cli.config import positive
 from grit_cli.hands import DEFAULT_HAND
 from grit_cli.sim.backend import WRITE_FIELDS
 from grit_cli.task.config import TaskConfig
+from grit_cli.timing import sync
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,17 +49,12 @@ class EnvBenchOptions:
     """The --set keys that made `task`, copied into every row to tell variants apart."""
 
 
-def _sync(device: torch.device) -> None:
-    if device.type == "cuda":
-        torch.cuda.synchronize(device)
-
-
 def _random_steps(env, steps: int) -> None:
     """`steps` env steps under uniform random actions, finished on the device."""
     a = torch.empty(env.num_envs, env.num_actions, device=env.device)
     for _ in range(steps):
         env.step(a.uniform_(-1, 1))
-    _sync(env.device)
+    sync(env.device)
 
 
 class _PhysicsTap:
@@ -91,13 +87,13 @@ class _PhysicsTap:
 
 def _replay(sim, inputs: list[dict[str, torch.Tensor]]) -> float:
     """Seconds for the bare physics steps from exactly the recorded states and controls."""
-    _sync(sim.device)
+    sync(sim.device)
     t0 = time.perf_counter()
     for inp in inputs:
         for k, v in inp.items():
             sim.set(k, v)
         sim.physics_step()
-    _sync(sim.device)
+    sync(sim.device)
     return time.perf_counter() - t0
 
 
@@ -106,7 +102,7 @@ def _held_steps(sim, steps: int) -> float:
     t0 = time.perf_counter()
     for _ in range(steps):
         sim.physics_step()
-    _sync(sim.device)
+    sync(sim.device)
     return time.perf_counter() - t0
 
 

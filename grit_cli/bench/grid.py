@@ -13,18 +13,18 @@ import time
 
 import torch
 
-from grit_cli.bench.env import _sync
 from grit_cli.hands import DEFAULT_HAND
 from grit_cli.task.geometry import GridSet
+from grit_cli.timing import sync
 
 
 def _time(fn, reps: int, device: torch.device) -> float:
     fn()
-    _sync(device)
+    sync(device)
     t0 = time.perf_counter()
     for _ in range(reps):
         fn()
-    _sync(device)
+    sync(device)
     return (time.perf_counter() - t0) / reps * 1e3
 
 

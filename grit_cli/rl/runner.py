@@ -29,6 +29,7 @@ from grit_cli.rl.distributed import Dist
 from grit_cli.rl.metrics import EpisodeStats, MetricsTable
 from grit_cli.rl.progress import ProgressLine
 from grit_cli.rl.run_dir import RunDir
+from grit_cli.timing import sync
 
 
 class StopTraining(Exception):
@@ -48,7 +49,6 @@ class TimedEnv(VecEnv):
         self.max_episode_length = env.max_episode_length
         self.device, self.cfg = env.device, env.cfg
         self.time_steps = time_steps
-        self._cuda = torch.device(env.device).type == "cuda"
         self.env_time = 0.0
 
     @property
@@ -65,12 +65,10 @@ class TimedEnv(VecEnv):
     def step(self, actions: torch.Tensor):
         if not self.time_steps:
             return self.env.step(actions)
-        if self._cuda:
-            torch.cuda.synchronize(self.device)
+        sync(self.device)
         t0 = time.perf_counter()
         out = self.env.step(actions)
-        if self._cuda:
-            torch.cuda.synchronize(self.device)
+        sync(self.device)
         self.env_time += time.perf_counter() - t0
         return out
 

@@ -19,20 +19,17 @@ from pathlib import Path
 import numpy as np
 import torch
 
-
-def _sync(device: str) -> None:
-    if device.startswith("cuda"):
-        torch.cuda.synchronize()
+from grit_cli.timing import sync
 
 
 def _steps_per_s(env, steps: int, device: str) -> float:
     zero = torch.zeros(env.num_envs, env.num_actions, device=env.device)
     env.step(zero)
-    _sync(device)
+    sync(device)
     t0 = time.perf_counter()
     for _ in range(steps):
         env.step(zero)
-    _sync(device)
+    sync(device)
     return steps * env.num_envs / (time.perf_counter() - t0)
 
 
@@ -68,11 +65,11 @@ def main(argv: list[str] | None = None) -> None:
     model = StudentModel(o, {"actor": ["student"]}, "actor", env.num_actions, **cfg).to(a.device).eval()
     with torch.inference_mode():
         model.act_and_reconstruct(o["student"])
-        _sync(a.device)
+        sync(a.device)
         t0 = time.perf_counter()
         for _ in range(a.steps):
             model.act_and_reconstruct(o["student"])
-        _sync(a.device)
+        sync(a.device)
         forward_ms = 1e3 * (time.perf_counter() - t0) / a.steps
     import onnxruntime as ort
 

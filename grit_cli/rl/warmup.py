@@ -18,6 +18,7 @@ import torch
 
 from grit_cli import console, paths
 from grit_cli.errors import WorkFailed
+from grit_cli.timing import sync
 
 
 def _size(folder: Path | None) -> tuple[int, int]:
@@ -48,28 +49,24 @@ def warm_up(plan, cuda_arch: int | None = None) -> dict[str, Any]:
         phases[name] = time.perf_counter() - t0 - sum(phases.values())
         console.log(f"warm-up: {what} in {phases[name]:.1f} s")
 
-    def sync() -> None:
-        if env.device.type == "cuda":
-            torch.cuda.synchronize(env.device)
-
     env = GraspEnv(inputs.hand, inputs.templates, inputs.objects, cfg.task, num_envs=plan.per_rank,
                    backend=plan.backend, device=plan.device, seed=0)  # fmt: skip
-    sync()
+    sync(env.device)
     phase("env_build_s", "environment built (scene, backend, the forward kernels)")
     gen = torch.Generator(device=env.device).manual_seed(0)
     actions = torch.empty(env.num_envs, env.num_actions, device=env.device)
     env.step(actions.uniform_(-1, 1, generator=gen))
-    sync()
+    sync(env.device)
     phase("first_step_s", "first env step (the step kernels, graph capture)")
     for _ in range(2):
         env.step(actions.uniform_(-1, 1, generator=gen))
     env.reset(torch.ones(env.num_envs, dtype=torch.bool, device=env.device))
     env.step(actions.uniform_(-1, 1, generator=gen))
-    sync()
+    sync(env.device)
     phase("steps_and_reset_s", "more steps and a reset of every world")
     origin = env.sim.get("site_xpos")[:, :1].contiguous()  # any points and directions compile the kernels
     env.sim.rays(origin, torch.nn.functional.normalize(torch.ones_like(origin), dim=-1))
-    sync()
+    sync(env.device)
     phase("rays_s", "ray casts (the student's depth camera)")
     aot = {}
     if cuda_arch is not None:
