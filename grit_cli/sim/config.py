@@ -31,6 +31,10 @@ class PhysicsConfig:
     """Newton solver cap. Measured on the warp backend (CPU device, YCB objects, random actions): mean 4.6,
     p99 9, max 14 iterations to MuJoCo's tolerance, so 20 rarely binds."""
     ls_iterations: int = positive(10)
+    noslip_iterations: int = 0
+    """Iterations of MuJoCo's noslip solver after the main solver (0: off, MuJoCo's default). Soft contacts
+    let a held object creep through the fingers under its weight; noslip removes that slip from the friction
+    rows."""
     object_condim: int = positive(4)
     """Object contacts with torsional friction, so a two-finger pinch resists spinning about its axis."""
     object_friction: tuple[float, float, float] = (1.5, 0.01, 0.0001)

@@ -73,6 +73,7 @@ def _options(spec: mujoco.MjSpec, cfg: PhysicsConfig) -> None:
     spec.option.impratio = cfg.impratio
     spec.option.iterations = cfg.solver_iterations
     spec.option.ls_iterations = cfg.ls_iterations
+    spec.option.noslip_iterations = cfg.noslip_iterations
 
 
 def _add_table_and_object(spec: mujoco.MjSpec, nhull: int, cfg: PhysicsConfig) -> None:
