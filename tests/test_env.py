@@ -471,3 +471,36 @@ def test_scripted_grasp_reference_closes_on_the_object_and_lifts_it(hand, object
     assert closed_early.any(), "no approach brought the grasp centre onto the object centre"
     assert touching.sum() >= 4, "most approaches should touch the cube with two engaged links or more"
     assert success.any(), "no approach lifted the cube"
+
+
+def test_noslip_keeps_a_lifted_object_from_creeping_out_of_the_grasp(hand, objects):
+    """Soft contacts let a held object creep down through the fingers under its weight: the scripted power
+    sphere lifts the Rubik's cube from most of 8 approaches, but without noslip some lose it during the 3 s
+    hold; with physics.noslip_iterations=3 every lifted cube is still held where the lift left it."""
+    from grit_cli.eval.policies import GraspCentrePolicy
+
+    cube = [o for o in objects if o.name == "077_rubiks_cube"]
+    held = {}
+    for noslip in (0, 3):
+        cfg = TaskConfig(
+            episode=EpisodeConfig(early_stop=False), physics=PhysicsConfig(noslip_iterations=noslip)
+        )
+        env = make_env(hand, cube, ["power_sphere"], num_envs=8, cfg=cfg)
+        force(env, taxonomy=[0] * 8, azimuth=[math.pi / 4 * k for k in range(8)],
+              elevation=[math.radians(30)] * 8, yaw=[0.0] * 8)  # fmt: skip
+        policy = GraspCentrePolicy()
+        policy.bind(env)
+        lift_end = env.grasp_steps + env.lift_steps
+        for t in range(env.max_episode_length - 1):  # the last step would start new episodes
+            _, _, done, _ = env.step(policy(None))
+            assert not done.any()
+            if t == lift_end - 1:
+                lifted = env.state.obj_table - env.obj_rest
+        end = env.state.obj_table - env.obj_rest
+        up = lifted > 0.05
+        held[noslip] = int((up & (end > 0.05)).sum())
+        if noslip:
+            assert up.sum() >= 6, "the scripted power sphere should lift the cube from most approaches"
+            assert held[noslip] == int(up.sum()), "with noslip every lifted cube is still held after 3 s"
+            assert (lifted[up] - end[up]).abs().max() < 0.01, "and stays within 1 cm of its lifted height"
+    assert held[3] > held[0], "without noslip some lifted cubes creep out of the grasp"
