@@ -202,6 +202,7 @@ LEGACY_TASK_VALUES = {
     ("reward", "r_o_contact"): "touch",
     ("reset", "facing"): "palm",
     ("reward", "lambda_off"): 1.0,
+    ("physics", "noslip_iterations"): 0,
 }
 
 
