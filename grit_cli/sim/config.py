@@ -35,10 +35,11 @@ class PhysicsConfig:
     """Iterations of MuJoCo's noslip solver after the main solver (0: off, MuJoCo's default). Soft contacts
     let a held object creep through the fingers under its weight: a third of the objects a teacher had
     lifted slid out within the 3 s hold, with its finger targets held as well. Default 3 by measurement (the
-    paper gives none): the 30-type benchmark reached 39.9 % (both finger groups above 36 %) against 7.6-15.8 %
-    for four seeds at 0, and 34.3 % at 1 M steps against 8.6-10.6 % (rows B21 and B14, BENCHMARKS.md), and gpu30's checkpoint, trained at 0, lifts 69.5 % under the
-    protocol on ycb6 at 10 against 36.4 % at 0. It costs up to 2x the physics time of grasping worlds on the
-    CPU (the friction rows of every contact are projected again)."""
+    paper gives none): the 30-type benchmark reached 39.9 % (both finger groups above 36 %) against
+    7.6-15.8 % for four seeds at 0, and 34.3 % at 1 M steps against 8.6-10.6 % (rows B21 and B14,
+    BENCHMARKS.md); gpu30's checkpoint, trained at 0, lifts 69.5 % under the protocol on ycb6 at 10
+    against 36.4 % at 0. The cost grows with the contacts: about 2x the CPU eval's time at 10; on an H100 at
+    8,192 worlds, 46k env steps/s before the grasps form and 27-32k once they do."""
     object_condim: int = positive(4)
     """Object contacts with torsional friction, so a two-finger pinch resists spinning about its axis."""
     object_friction: tuple[float, float, float] = (1.5, 0.01, 0.0001)
