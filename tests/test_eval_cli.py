@@ -29,6 +29,9 @@ SHORT = [
     "episode.lift_time=0.25",
     "episode.hold_time=0.25",
     "episode.success_hold=0.25",
+    # the shard test compares every float of every trial with the whole evaluation's: noslip (the default)
+    # grows the last-bit noise of a batch of another size into millimetres of one trial's lift height
+    "physics.noslip_iterations=0",
 ]
 SMALL = ["--set", "protocol.directions=2", "--set", "protocol.trials=2", "--num-envs", "2"]
 

@@ -250,8 +250,10 @@ def test_cpu_and_warp_backends_agree_while_the_fingers_close_on_the_object(hand,
     from grit_cli.task.protocol import TrialStart
 
     cube = [o for o in objects if o.name == "077_rubiks_cube"]
-    # the gains the tolerances below were measured with (x8, the default since B13, presses harder)
-    physics = PhysicsConfig(timestep=timestep, finger_kp_scale=4.0)
+    # the gains the tolerances below were measured with (x8, the default since B13, presses harder), without
+    # noslip (the default since B21: MuJoCo's and mujoco_warp's noslip passes part the backends further,
+    # median joint difference 0.28 rad at 5 ms, in-hand drift 1.06 cm at 10 ms; the bounds are 0.2 and 1 cm)
+    physics = PhysicsConfig(timestep=timestep, finger_kp_scale=4.0, noslip_iterations=0)
     cfg = TaskConfig(episode=EpisodeConfig(early_stop=False), physics=physics)
     n = 8
     envs = [
