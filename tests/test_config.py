@@ -101,6 +101,17 @@ def test_stored_configs_without_the_learnability_keys_read_as_they_trained():
     assert from_dict(new, "config.json").task.physics.finger_kp_scale == 3.0
 
 
+def test_a_resume_may_change_a_speed_only_key_but_no_physics():
+    """noslip_block_dim runs the same physics faster, so a resumed run may take it; noslip_iterations not."""
+    from grit_cli.rl.config import TeacherConfig, changed_keys
+
+    base = TeacherConfig()
+    faster = resolve(TeacherConfig, None, ("task.physics.noslip_block_dim=64",), base=base)
+    assert faster.task.physics.noslip_block_dim == 64 and changed_keys(base, faster) == []
+    other = resolve(TeacherConfig, None, ("task.physics.noslip_iterations=1",), base=faster)
+    assert changed_keys(base, other) == ["task.physics.noslip_iterations"]
+
+
 def test_default_run_names_tell_the_baseline_variants_apart():
     from grit_cli.rl.config import TeacherConfig
     from grit_cli.rl.teacher import default_name

@@ -1,5 +1,6 @@
 """The scene and the backends: contact sensors against mj_contactForce, per-world objects, CPU vs Warp."""
 
+import functools
 import os
 
 import mujoco
@@ -302,6 +303,51 @@ def test_warp_contact_overflow_is_detected(hand, objects):
     b.set("qpos", qpos)
     b.step()
     assert b.failed().all()
+
+
+@pytest.mark.slow
+def test_warp_noslip_block_dim_reaches_the_noslip_per_world_kernels_only(hand, objects, monkeypatch):
+    """physics.noslip_block_dim sets the block size of noslip's Cholesky and Gauss-Seidel launches (the
+    card's lever), captured into the step's graph, and of no other kernel; the physics is the same."""
+    import warp as wp
+
+    from grit_cli.sim.config import PhysicsConfig
+    from grit_cli.sim.scene_cache import scene_key
+    from grit_cli.sim.warp import WarpBackend
+
+    scene = build_scene(hand, objects)
+    assert scene.master.opt.noslip_iterations > 0
+    seen: dict[str, set] = {}
+    real = wp.launch
+
+    @functools.wraps(real)  # its signature, which compile_ahead binds
+    def record(kernel, *args, **kwargs):
+        seen.setdefault(kernel.key, set()).add(kwargs.get("block_dim"))
+        return real(kernel, *args, **kwargs)
+
+    monkeypatch.setattr(wp, "launch", record)
+    qpos_after = []
+    for block_dim in (0, 64):
+        seen.clear()
+        b = WarpBackend(scene.master, scene.fields, nworld=2, nsubsteps=2, device="cpu",
+                        noslip_block_dim=block_dim)  # fmt: skip
+        qpos = b.get("qpos").clone()
+        qpos[:, scene.index.object_qpos + 2] = -0.01  # objects in the table: contacts for noslip to sweep
+        b.set("qpos", qpos)
+        for _ in range(2):
+            b.step()
+        assert list(b._graphs) == ["_step_and_kinematics"]
+        qpos_after.append(b.get("qpos").clone())
+        want = block_dim or None
+        assert seen["_noslip_solve__locals__kernel"] == {want}
+        assert seen["_noslip_factor_m__locals__kernel"] == {want}
+        assert seen["_noslip_minv_jt__locals__kernel"] == {None}  # a (world, row) launch: left alone
+        assert wp.launch is record  # the wrapper is gone after each launch scope
+    assert torch.equal(*qpos_after)
+    # a launch option: the compiled scene is the same, and so is its cache entry
+    assert scene_key(hand, objects, PhysicsConfig(noslip_block_dim=64)) == scene_key(
+        hand, objects, PhysicsConfig()
+    )
 
 
 @pytest.mark.slow

@@ -100,8 +100,10 @@ class TeacherConfig:
     task: TaskConfig = dataclasses.field(default_factory=TaskConfig)
 
 
-# Sections that define the learned policy: a resumed run may not change them.
+# Sections that define the learned policy: a resumed run may not change them,
 FIXED_SECTIONS = ("network", "task")
+# except these keys of theirs, which change how fast the same physics runs, not what it computes.
+SPEED_ONLY_KEYS = ("task.physics.noslip_block_dim",)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -227,7 +229,7 @@ def upgrade_config(data: dict[str, Any]) -> dict[str, Any]:
 
 
 def changed_keys(a: TeacherConfig, b: TeacherConfig, sections: tuple[str, ...] = FIXED_SECTIONS) -> list[str]:
-    """Dotted keys of `sections` whose values differ between two configs."""
+    """Dotted keys of `sections` whose values differ between two configs (SPEED_ONLY_KEYS aside)."""
     out: list[str] = []
 
     def walk(x: Any, y: Any, prefix: str) -> None:
@@ -240,4 +242,4 @@ def changed_keys(a: TeacherConfig, b: TeacherConfig, sections: tuple[str, ...] =
     da, db = to_dict(a), to_dict(b)
     for s in sections:
         walk(da[s], db[s], f"{s}.")
-    return out
+    return [k for k in out if k not in SPEED_ONLY_KEYS]

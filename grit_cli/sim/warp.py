@@ -55,6 +55,7 @@ class WarpBackend(Backend):
         nconmax: int = 96,
         njmax: int = 512,
         graph: bool = True,
+        noslip_block_dim: int = 0,
     ):
         super().__init__(master, fields, nworld, nsubsteps)
         import mujoco_warp as mjw
@@ -63,6 +64,8 @@ class WarpBackend(Backend):
 
         wp = warp_runtime.init()
         self.mjw, self.wp = mjw, wp
+        per_world = warp_runtime.NOSLIP_PER_WORLD_KERNELS if noslip_block_dim else ()
+        self._block_dims = dict.fromkeys(per_world, noslip_block_dim)
         self.wp_device = wp.get_device(device)
         self.device = (
             torch.device("cuda", self.wp_device.ordinal) if self.wp_device.is_cuda else torch.device("cpu")
@@ -97,7 +100,7 @@ class WarpBackend(Backend):
             return
         scratch = self.mjw.make_data(master, nworld=1, nconmax=nconmax, njmax=njmax)
         try:
-            with warp_runtime.compile_ahead(self.wp_device, threads):
+            with warp_runtime.compile_ahead(self.wp_device, threads), self._launch_options():
                 self.mjw.forward(self.m, scratch)
                 self._step_and_kinematics(scratch)
         except Exception as err:  # the real launches compile what is missing, one at a time
@@ -110,13 +113,18 @@ class WarpBackend(Backend):
             t = t.reshape(self.nworld, -1, 9)
         return t
 
+    def _launch_options(self):
+        from grit_cli.sim import warp_runtime
+
+        return warp_runtime.launch_block_dims(self._block_dims)
+
     @contextlib.contextmanager
     def _scope(self):
-        """Run warp work on its own stream, ordered after torch's pending work and before torch's next.
-
-        Event waits on the device, not host synchronization: the step stays asynchronous.
+        """Run warp work on its own stream, ordered after torch's pending work and before torch's next, with
+        this backend's launch options. Event waits on the device, not host synchronization: the step stays
+        asynchronous.
         """
-        with self.wp.ScopedDevice(self.wp_device):
+        with self.wp.ScopedDevice(self.wp_device), self._launch_options():
             if not self.wp_device.is_cuda:
                 yield
                 return

@@ -133,6 +133,37 @@ def compile_ahead(device, threads: int):
             module.mark_modified()  # retries (and reports) the build
 
 
+NOSLIP_PER_WORLD_KERNELS = ("_noslip_factor_m", "_noslip_solve")
+"""mujoco_warp's noslip kernels launched one thread per world (their keys start so)."""
+
+
+@contextlib.contextmanager
+def launch_block_dims(block_dims: dict[str, int]):
+    """Within the block, warp launches of kernels whose key starts with a key of `block_dims` and that
+    name no block size get that one (mujoco_warp launches them at warp's default). A launch inside a
+    graph capture keeps its block size in the graph, so wrapping the capture is enough."""
+    import warp as wp
+
+    if not block_dims:
+        yield
+        return
+    inner = wp.launch  # compile_ahead's dry-run launch, when inside it
+
+    def launch(kernel, *args, **kwargs):
+        if kwargs.get("block_dim") is None:
+            for prefix, block_dim in block_dims.items():
+                if kernel.key.startswith(prefix):
+                    kwargs["block_dim"] = block_dim
+                    break
+        return inner(kernel, *args, **kwargs)
+
+    wp.launch = launch
+    try:
+        yield
+    finally:
+        wp.launch = inner
+
+
 def parse_cuda_arch(text: str) -> int:
     """'90', 'sm_90' or 'sm90' -> 90, an architecture the NVRTC of warp's wheel compiles for."""
     m = re.fullmatch(r"(?:sm_?)?(\d+)", text.strip().lower())
