@@ -98,6 +98,12 @@ def test_success_at_equal_samples_weights_episodes(tmp_path: Path):
     assert narrow["success_rate"] == pytest.approx(0.6)
     assert math.isnan(success_at(run, [6], axis="iteration")[0]["success_rate"])  # past the run's end
     assert success_at_table([run], [5], axis="iteration").splitlines()[0] == "| run | 5 iterations |"
+    # at equal training time: iteration i ends at 30 (i + 1) s, windows of a minute (the last two here)
+    MetricsTable([{**r, "time_s": 30.0 * (r["iteration"] + 1)} for r in rows]).write(run / "metrics.h5")
+    at_1min, at_150s = success_at(run, [60.0, 150.0], axis="time_s")  # (0, 60] s and (90, 150] s
+    assert at_1min["success_rate"] == pytest.approx((10 * 0.0 + 30 * 0.2) / 40)
+    assert at_150s["success_rate"] == pytest.approx(0.1)  # iteration 3 finished no episode
+    assert success_at_table([run], [150.0], axis="time_s").splitlines()[0] == "| run | 2.5 min |"
 
 
 def test_episode_stats_average_the_episodes_that_ended():

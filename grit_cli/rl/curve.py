@@ -4,6 +4,7 @@
     python -m grit_cli.rl.curve runs/a runs/b --table        # BENCHMARKS.md rows (last 50 iterations)
     python -m grit_cli.rl.curve runs/a runs/b --at 0.5,1,1.5  # success at equal samples (M env steps)
     python -m grit_cli.rl.curve runs/cpu runs/gpu --at-iter 100,200,300 --x iterations  # at equal updates
+    python -m grit_cli.rl.curve runs/gpu_a runs/gpu_b --at-min 10,20,30  # at equal training time (minutes)
     python -m grit_cli.rl.curve runs/a runs/b --x time --out t.png   # at equal training time
 
 The figure: success rate and episode return against environment steps, then success, lift height,
@@ -26,6 +27,7 @@ from grit_cli.rl.metrics import MetricsTable, read_metrics, window_means
 GROUPS = ("2-3", "4-5")
 STEP_WINDOW = 0.1e6  # --at: success over the iterations of the 0.1 M steps up to each count
 ITERATION_WINDOW = 20  # --at-iter: over the 20 iterations up to each count
+TIME_WINDOW = 60.0  # --at-min: over the iterations of the minute up to each time (seconds)
 # (title, overall column, per-group key, scale)
 PANELS = (
     ("success rate (%): lifted 5 cm, held 3 s", "train/success_rate", "success_rate", 100.0),
@@ -145,11 +147,12 @@ def success_at(
     """Success at equal samples, so that runs of different throughput compare: for each env-step count in
     `at`, the episode-weighted success over the iterations that end in the `width` steps before it,
     overall and per finger group (nan where the run has not reached that count). With axis="iteration",
-    `at` and `width` count PPO iterations done instead (equal policy updates, whatever the batch)."""
+    `at` and `width` count PPO iterations done instead (equal policy updates, whatever the batch); with
+    axis="time_s", seconds of training summed over resumes (equal budget)."""
     rows = MetricsTable.read(run).rows
     if width is None:
-        width = ITERATION_WINDOW if axis == "iteration" else STEP_WINDOW
-    pos = (lambda r: r["iteration"] + 1) if axis == "iteration" else (lambda r: r["env_steps"])
+        width = {"iteration": ITERATION_WINDOW, "time_s": TIME_WINDOW}.get(axis, STEP_WINDOW)
+    pos = (lambda r: r["iteration"] + 1) if axis == "iteration" else (lambda r: r[axis])
     out = []
     for x in at:
         sel = [r for r in rows if x - width < pos(r) <= x] if pos(rows[-1]) >= x else []
@@ -168,7 +171,8 @@ def success_at(
 def success_at_table(runs: list[Path], at: list[float], axis: str = "env_steps") -> str:
     """Markdown: one row per run, one column per sample count (or iteration count), success (2-3 / 4-5)."""
     pct = lambda x: "-" if not math.isfinite(x) else f"{100 * x:.1f}"  # noqa: E731
-    cols = [f"{x:g} iterations" if axis == "iteration" else f"{x / 1e6:g} M steps" for x in at]
+    unit = {"iteration": lambda x: f"{x:g} iterations", "time_s": lambda x: f"{x / 60:g} min"}
+    cols = [unit.get(axis, lambda x: f"{x / 1e6:g} M steps")(x) for x in at]
     head = "| run | " + " | ".join(cols) + " |\n|---" + "|---:" * len(at) + "|"
     lines = [head]
     for run in runs:
@@ -210,6 +214,8 @@ def main(argv: list[str] | None = None) -> None:
     what.add_argument("--at", default="", help="success at these M env steps (0.1 M windows)")
     what.add_argument("--at-iter", default="", help=f"success at these PPO iteration counts "
                       f"({ITERATION_WINDOW}-iteration windows)")  # fmt: skip
+    what.add_argument("--at-min", default="", help="success at these minutes of training, summed over "
+                      f"resumes ({TIME_WINDOW:g}-second windows)")  # fmt: skip
     p.add_argument("--x", choices=tuple(X_AXES), default="steps", help="the figure's x axis (with --out)")
     a = p.parse_args(argv)
     if a.at:
@@ -217,6 +223,9 @@ def main(argv: list[str] | None = None) -> None:
         return
     if a.at_iter:
         print(success_at_table(a.runs, [float(x) for x in a.at_iter.split(",")], axis="iteration"))
+        return
+    if a.at_min:
+        print(success_at_table(a.runs, [float(x) * 60 for x in a.at_min.split(",")], axis="time_s"))
         return
     if a.table:
         print(benchmark_table(a.runs))
