@@ -327,7 +327,7 @@ def test_warp_noslip_block_dim_reaches_the_noslip_per_world_kernels_only(hand, o
 
     monkeypatch.setattr(wp, "launch", record)
     qpos_after = []
-    for block_dim in (0, 64):
+    for block_dim in (0, 64):  # 0: warp's default (mujoco_warp names none)
         seen.clear()
         b = WarpBackend(scene.master, scene.fields, nworld=2, nsubsteps=2, device="cpu",
                         noslip_block_dim=block_dim)  # fmt: skip

@@ -40,11 +40,12 @@ class PhysicsConfig:
     BENCHMARKS.md); gpu30's checkpoint, trained at 0, lifts 69.5 % under the protocol on ycb6 at 10
     against 36.4 % at 0. The cost grows with the contacts: about 2x the CPU eval's time at 10; on an H100 at
     8,192 worlds, 46k env steps/s before the grasps form and 27-32k once they do."""
-    noslip_block_dim: int = dataclasses.field(default=0, repr=False)  # repr: not in the scene cache's key
+    noslip_block_dim: int = dataclasses.field(default=32, repr=False)  # repr: not in the scene cache's key
     """Threads per block of the noslip solver's two per-world kernels (the Cholesky of M and the
-    Gauss-Seidel sweeps, one thread per world) on a GPU; 0 keeps warp's 256. At 8,192 worlds 256 makes 32
-    blocks, which occupy at most 32 of an H100's 132 SMs; smaller blocks spread the same threads over more
-    of them. Physics unchanged (the same threads do the same work); ignored on the CPU."""
+    Gauss-Seidel sweeps, one thread per world) on a GPU; 0 keeps warp's 256. Physics unchanged (the same
+    threads do the same work); ignored on the CPU. Default 32 by measurement: with the gpun teacher driving
+    8,192 grasping worlds on an H200, 23,438 env steps/s against 22,556 at 256 (64: 23,391), the sweep
+    being 56 % of the step's device time (BENCHMARKS.md); mujoco_warp 4.2 launches it with 32 too."""
     object_condim: int = positive(4)
     """Object contacts with torsional friction, so a two-finger pinch resists spinning about its axis."""
     object_friction: tuple[float, float, float] = (1.5, 0.01, 0.0001)
