@@ -53,8 +53,8 @@ def test_the_example_teacher_lifts_the_brick(brick: Path, menagerie_root: Path, 
 # Each 30-type example on this build of the mug (AMD EPYC), 30 types x 8 approach directions x 1 trial; the
 # bounds sit about 3 binomial standard errors below, since another CPU rounds contacts differently:
 # teacher_cpu_ycb6_all30 (B21, 2026-12-24): 65.0 % (2-3 57.3 % of 96, 4-5 70.1 % of 144), all 30 types;
-# teacher_gpu_ycb30_all30 (gpun model_517, 2026-12-24, 50 minutes on the card): 83.3 % (2-3 75.0 %, 4-5 88.9 %),
-# all 30 types
+# teacher_gpu_ycb30_all30 (gpun model_517, 2026-12-24, 50 minutes on the card): 83.3 % (2-3 75.0 %,
+# 4-5 88.9 %), all 30 types
 MUG_BOUNDS = [(EXAMPLE_ALL30, 0.55, 0.42, 0.58, 27), (EXAMPLE_GPU, 0.76, 0.62, 0.81, 27)]
 
 
