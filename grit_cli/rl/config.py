@@ -103,7 +103,7 @@ class TeacherConfig:
 # Sections that define the learned policy: a resumed run may not change them,
 FIXED_SECTIONS = ("network", "task")
 # except these keys of theirs, which change how fast the same physics runs, not what it computes.
-SPEED_ONLY_KEYS = ("task.physics.noslip_block_dim",)
+SPEED_ONLY_KEYS = ("task.physics.noslip_block_dim", "task.physics.noslip_sweep")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -56,6 +56,7 @@ class WarpBackend(Backend):
         njmax: int = 512,
         graph: bool = True,
         noslip_block_dim: int = 0,
+        noslip_sweep: str = "thread",
     ):
         super().__init__(master, fields, nworld, nsubsteps)
         import mujoco_warp as mjw
@@ -66,6 +67,7 @@ class WarpBackend(Backend):
         self.mjw, self.wp = mjw, wp
         per_world = warp_runtime.NOSLIP_PER_WORLD_KERNELS if noslip_block_dim else ()
         self._block_dims = dict.fromkeys(per_world, noslip_block_dim)
+        self._sweep_block = 0  # threads a world of grit's noslip sweep; 0: mujoco_warp's own
         self.wp_device = wp.get_device(device)
         self.device = (
             torch.device("cuda", self.wp_device.ordinal) if self.wp_device.is_cuda else torch.device("cpu")
@@ -79,6 +81,14 @@ class WarpBackend(Backend):
                 v = v.reshape(*arr.shape, -1)
                 v = v[..., 0] if v.shape[-1] == 1 else v
                 arr.assign(v.astype(np.int32 if k == "geom_dataid" else np.float32))
+            if noslip_sweep == "block":
+                from grit_cli.sim import noslip_sweep as sweep
+
+                if sweep.supports(self.m):
+                    self._sweep_block = noslip_block_dim or 32
+                else:
+                    warnings.warn("physics.noslip_sweep 'block' covers elliptic cones without sleeping only; "
+                                  "noslip runs mujoco_warp's sweep", stacklevel=2)  # fmt: skip
             # solver iteration limits are convergence notes, not lost data: neither printed nor failures
             notes = mjw.OverflowType.ITERATIONS | mjw.OverflowType.LS_ITERATIONS
             self.m.opt.warn_overflow = int(mjw.OverflowType.ALL & ~notes)
@@ -116,7 +126,7 @@ class WarpBackend(Backend):
     def _launch_options(self):
         from grit_cli.sim import warp_runtime
 
-        return warp_runtime.launch_block_dims(self._block_dims)
+        return warp_runtime.launch_block_dims(self._block_dims, self._sweep_block)
 
     @contextlib.contextmanager
     def _scope(self):

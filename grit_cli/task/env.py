@@ -56,7 +56,7 @@ def make_backend(scene: Scene, name: str, nworld: int, nsubsteps: int, device: s
         return WarpBackend(
             scene.master, scene.fields, nworld, nsubsteps, device=device,
             nconmax=scene.physics.nconmax, njmax=scene.physics.njmax,
-            noslip_block_dim=scene.physics.noslip_block_dim,
+            noslip_block_dim=scene.physics.noslip_block_dim, noslip_sweep=scene.physics.noslip_sweep,
         )  # fmt: skip
     raise ValueError(f"unknown backend {name!r} (cpu or warp)")
 
