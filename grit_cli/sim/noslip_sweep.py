@@ -2,16 +2,18 @@
 
 mujoco_warp 4.0.0 runs the sweep (`_noslip_solve`) with one thread per world: that thread walks its world's
 friction rows one after the other, and for each row reads the row's Jacobian against qacc and adds the row's
-column of M^-1 J' back into qacc, a loop over the dofs each time. On a card that is a chain of dependent memory
-reads, and the step waits for the world with the most contacts: 56 % of the device time of a grasping step at
-8,192 worlds (BENCHMARKS.md). Here the same sweep, row by row in the same order with the same scalar updates
-(mujoco_warp's own QCQP solvers), runs on a block per world: the block's threads share each row's dot products
-and qacc update, and qacc stays in shared memory for the whole sweep. Only the order of the sums inside a dot
-product differs, so the forces agree to rounding.
+column of M^-1 J' back into qacc, a loop over the dofs each time. On a card that is a chain of dependent
+memory reads, and the step waits for the world with the most contacts: 56 % of the device time of a grasping
+step at 8,192 worlds (BENCHMARKS.md). Here the same sweep, row by row in the same order with the same scalar
+updates (mujoco_warp's own QCQP solvers), runs on a block per world: the block's threads share each row's dot
+products and qacc update, and qacc stays in shared memory for the whole sweep. Only the order of the sums in
+a dot product differs, so the forces agree to rounding.
 
 Covered: dof and tendon friction loss rows and elliptic contacts (grit's cone), dense or sparse Jacobians,
 without sleeping. Anything else (pyramidal cones, sleeping) keeps mujoco_warp's kernel: `supports` says which.
 """
+
+# ruff: noqa: UP018  (int(0), float(0.0): warp kernel variables that loops mutate, as mujoco_warp writes them)
 
 from __future__ import annotations
 
@@ -121,7 +123,7 @@ def sweep_kernel(nv: int, is_sparse: bool):
                         part += 0.5 * f0 * f0 / efc_D
                 improvement = wp.tile_extract(wp.tile_sum(wp.tile(part)), 0)
 
-            # dry friction: the block looks at nthreads rows at once for friction rows, then takes those in order
+            # dry friction: the block finds friction rows nthreads rows at a time, then takes them in order
             base = int(0)
             while base < nefc:
                 flag = int(0)
@@ -134,8 +136,8 @@ def sweep_kernel(nv: int, is_sparse: bool):
                         efc_type = efc_type_in[worldid, efcid]
                         if efc_type != FRICTION_DOF and efc_type != FRICTION_TENDON:
                             continue
-                        part = row_dot(efc_J_rownnz_in, efc_J_rowadr_in, efc_J_colind_in, efc_J_in, worldid, efcid,
-                                       lane, nthreads, qacc)  # fmt: skip
+                        part = row_dot(efc_J_rownnz_in, efc_J_rowadr_in, efc_J_colind_in, efc_J_in, worldid,
+                                       efcid, lane, nthreads, qacc)  # fmt: skip
                         r = wp.tile_extract(wp.tile_sum(wp.tile(part)), 0) - efc_aref_in[worldid, efcid]
                         Adiag = wp.max(MINVAL, noslip_A_in[worldid, efcid][0])
                         f_old = efc_force_out[worldid, efcid]

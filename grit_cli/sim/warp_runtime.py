@@ -178,7 +178,8 @@ def launch_block_dims(block_dims: dict[str, int], noslip_sweep_block: int = 0):
 def _launch_block_sweep(launch_tiled, signature, block_dim: int, kernel, args, kwargs) -> bool:
     """Launch noslip_sweep's kernel in place of mujoco_warp's sweep `kernel` (same parameters); False, and
     nothing launched, where it does not cover the launch (a sleeping model's)."""
-    free = dict(zip(kernel.func.__code__.co_freevars, (c.cell_contents for c in kernel.func.__closure__ or ())))
+    cells = (c.cell_contents for c in kernel.func.__closure__ or ())
+    free = dict(zip(kernel.func.__code__.co_freevars, cells, strict=False))
     if free.get("SLEEP", True) or "IS_SPARSE" not in free:
         return False
     bound = signature.bind(kernel, *args, **kwargs).arguments
