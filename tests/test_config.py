@@ -102,12 +102,15 @@ def test_stored_configs_without_the_learnability_keys_read_as_they_trained():
 
 
 def test_a_resume_may_change_a_speed_only_key_but_no_physics():
-    """noslip_block_dim runs the same physics faster, so a resumed run may take it; noslip_iterations not."""
+    """noslip_block_dim and noslip_sweep run the same physics faster, so a resumed run may take them;
+    noslip_iterations not."""
     from grit_cli.rl.config import TeacherConfig, changed_keys
 
     base = TeacherConfig()
-    faster = resolve(TeacherConfig, None, ("task.physics.noslip_block_dim=64",), base=base)
-    assert faster.task.physics.noslip_block_dim == 64 and changed_keys(base, faster) == []
+    sets = ("task.physics.noslip_block_dim=64", "task.physics.noslip_sweep=block")
+    faster = resolve(TeacherConfig, None, sets, base=base)
+    assert faster.task.physics.noslip_block_dim == 64 and faster.task.physics.noslip_sweep == "block"
+    assert changed_keys(base, faster) == []
     other = resolve(TeacherConfig, None, ("task.physics.noslip_iterations=1",), base=faster)
     assert changed_keys(base, other) == ["task.physics.noslip_iterations"]
 

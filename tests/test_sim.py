@@ -351,6 +351,64 @@ def test_warp_noslip_block_dim_reaches_the_noslip_per_world_kernels_only(hand, o
 
 
 @pytest.mark.slow
+def test_warp_block_noslip_sweep_is_mujoco_warps_sweep_on_a_block_per_world(
+    hand, objects, scene, monkeypatch
+):
+    """physics.noslip_sweep "block" (grit's kernel, the card's lever) takes noslip's Gauss-Seidel sweep inside
+    the step's graph and gives mujoco_warp's physics: with warp's CPU blocks on, 32 threads a world share each
+    row's dot products and qacc updates, and worlds pressed into a power sphere end where mujoco_warp's one
+    thread a world leaves them. Its early form, every thread writing the forces, ended in NaN here."""
+    import warp as wp
+    from mujoco_warp import put_model
+
+    from grit_cli.sim import noslip_sweep
+    from grit_cli.sim.config import PhysicsConfig
+    from grit_cli.sim.warp import WarpBackend
+
+    real_tiled = wp.launch_tiled
+
+    def launch_tiled(kernel, *args, **kwargs):  # real blocks for grit's sweep only: nothing else recompiles
+        wp.config.enable_cpu_blocks = kernel.key.startswith("sweep_kernel")
+        try:
+            return real_tiled(kernel, *args, **kwargs)
+        finally:
+            wp.config.enable_cpu_blocks = False
+
+    monkeypatch.setattr(wp, "launch_tiled", launch_tiled)
+    built = []
+    real = noslip_sweep.sweep_kernel
+    monkeypatch.setattr(noslip_sweep, "sweep_kernel", lambda *a: built.append(a) or real(*a))
+    qpos0 = torch.tensor(np.stack([_grasping_data(hand, scene, i)[1].qpos for i in range(len(objects))]))
+    physics = PhysicsConfig()
+    after = {}
+    for sweep in ("thread", "block"):
+        b = WarpBackend(scene.master, scene.fields, nworld=len(objects), nsubsteps=2, device="cpu",
+                        nconmax=physics.nconmax, njmax=physics.njmax, noslip_block_dim=32,
+                        noslip_sweep=sweep)  # fmt: skip
+        b.m.opt.warn_overflow = 0
+        b.set("qpos", qpos0)
+        b.forward()
+        for _ in range(3):
+            b.step()
+        assert list(b._graphs) == ["_step_and_kinematics"]
+        after[sweep] = b.get("qpos").clone(), b.d.efc.force.numpy().copy()
+        assert b._sweep_block == (32 if sweep == "block" else 0)
+        assert bool(built) == (sweep == "block"), "the block sweep was never built (or built for 'thread')"
+    (q_t, f_t), (q_b, f_b) = after["thread"], after["block"]
+    ran = {block_dim for _, block_dim in real(*built[0]).module.execs}
+    assert 32 in ran, "the sweep never ran on 32 threads"
+    assert torch.isfinite(q_b).all()
+    assert np.abs(f_t).max() > 1.0, "no constraint force to compare: the objects are not pressed"
+    assert np.allclose(f_t, f_b, rtol=1e-4, atol=1e-4 * np.abs(f_t).max())
+    assert torch.allclose(q_t, q_b, atol=1e-5)
+    pyramidal = mujoco.MjModel.from_xml_string(
+        "<mujoco><option cone='pyramidal'/><worldbody><body><freejoint/><geom size='.1'/></body>"
+        "</worldbody></mujoco>"
+    )
+    assert noslip_sweep.supports(put_model(scene.master)) and not noslip_sweep.supports(put_model(pyramidal))
+
+
+@pytest.mark.slow
 def test_warp_graph_replay_equals_eager_launches_and_falls_back_without_capture(hand, objects, monkeypatch):
     """The captured step (CUDA's path, run here on warp's CPU graphs) equals kernel-by-kernel launches."""
     import mujoco_warp  # noqa: F401  (a hard dependency: a missing one must fail)
