@@ -392,7 +392,7 @@ def test_warp_block_noslip_sweep_is_mujoco_warps_sweep_on_a_block_per_world(
             b.step()
         assert list(b._graphs) == ["_step_and_kinematics"]
         after[sweep] = b.get("qpos").clone(), b.d.efc.force.numpy().copy()
-        assert b._sweep_block == (32 if sweep == "block" else 0)
+        assert (b._sweep[1] if b._sweep else 0) == (32 if sweep == "block" else 0)
         assert bool(built) == (sweep == "block"), "the block sweep was never built (or built for 'thread')"
     (q_t, f_t), (q_b, f_b) = after["thread"], after["block"]
     ran = {block_dim for _, block_dim in real(*built[0]).module.execs}

@@ -19,9 +19,6 @@ from __future__ import annotations
 
 import functools
 
-SWEEP_KERNEL = "_noslip_solve"
-"""The key prefix of mujoco_warp's sweep kernel (its launches are replaced)."""
-
 
 def supports(m) -> bool:
     """Whether this kernel can take the sweep of the mujoco_warp model `m`."""

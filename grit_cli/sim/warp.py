@@ -67,7 +67,7 @@ class WarpBackend(Backend):
         self.mjw, self.wp = mjw, wp
         per_world = warp_runtime.NOSLIP_PER_WORLD_KERNELS if noslip_block_dim else ()
         self._block_dims = dict.fromkeys(per_world, noslip_block_dim)
-        self._sweep_block = 0  # threads a world of grit's noslip sweep; 0: mujoco_warp's own
+        self._sweep = None  # (grit's noslip sweep kernel, threads a world); None: mujoco_warp's own
         self.wp_device = wp.get_device(device)
         self.device = (
             torch.device("cuda", self.wp_device.ordinal) if self.wp_device.is_cuda else torch.device("cpu")
@@ -85,7 +85,8 @@ class WarpBackend(Backend):
                 from grit_cli.sim import noslip_sweep as sweep
 
                 if sweep.supports(self.m):
-                    self._sweep_block = noslip_block_dim or 32
+                    kernel = sweep.sweep_kernel(self.m.nv, bool(self.m.is_sparse))
+                    self._sweep = kernel, noslip_block_dim or 32
                 else:
                     warnings.warn("physics.noslip_sweep 'block' covers elliptic cones without sleeping only; "
                                   "noslip runs mujoco_warp's sweep", stacklevel=2)  # fmt: skip
@@ -126,7 +127,7 @@ class WarpBackend(Backend):
     def _launch_options(self):
         from grit_cli.sim import warp_runtime
 
-        return warp_runtime.launch_block_dims(self._block_dims, self._sweep_block)
+        return warp_runtime.launch_block_dims(self._block_dims, self._sweep)
 
     @contextlib.contextmanager
     def _scope(self):

@@ -11,8 +11,6 @@ import re
 import sys
 from concurrent.futures import Future, ThreadPoolExecutor
 
-from grit_cli.sim import noslip_sweep
-
 
 @contextlib.contextmanager
 def _quiet_stderr():
@@ -137,18 +135,20 @@ def compile_ahead(device, threads: int):
 
 NOSLIP_PER_WORLD_KERNELS = ("_noslip_factor_m", "_noslip_solve")
 """mujoco_warp's noslip kernels launched one thread per world (their keys start so)."""
+SWEEP_KERNEL = NOSLIP_PER_WORLD_KERNELS[1]
+"""mujoco_warp's noslip Gauss-Seidel sweep, whose launches `physics.noslip_sweep = "block"` replaces."""
 
 
 @contextlib.contextmanager
-def launch_block_dims(block_dims: dict[str, int], noslip_sweep_block: int = 0):
+def launch_block_dims(block_dims: dict[str, int], noslip_sweep: tuple[object, int] | None = None):
     """Within the block, warp launches of kernels whose key starts with a key of `block_dims` and that
-    name no block size get that one (mujoco_warp launches them at warp's default), and with
-    `noslip_sweep_block` > 0 mujoco_warp's noslip sweep runs as grit's block-per-world kernel
-    (`noslip_sweep.py`) with that many threads a world, where it covers the launch. A launch inside a graph
+    name no block size get that one (mujoco_warp launches them at warp's default), and with `noslip_sweep`
+    = (kernel, threads) mujoco_warp's noslip sweep launches that kernel instead (grit's block-per-world
+    sweep, `noslip_sweep.py`: same parameters) with that many threads a world. A launch inside a graph
     capture keeps its block size and kernel in the graph, so wrapping the capture is enough."""
     import warp as wp
 
-    if not block_dims and not noslip_sweep_block:
+    if not block_dims and noslip_sweep is None:
         yield
         return
     from warp._src import context
@@ -157,10 +157,14 @@ def launch_block_dims(block_dims: dict[str, int], noslip_sweep_block: int = 0):
     signature = inspect.signature(context.launch)
 
     def launch(kernel, *args, **kwargs):
-        if noslip_sweep_block and kernel.key.startswith(noslip_sweep.SWEEP_KERNEL):
-            swept = _launch_block_sweep(inner_tiled, signature, noslip_sweep_block, kernel, args, kwargs)
-            if swept:
-                return None
+        if noslip_sweep is not None and kernel.key.startswith(SWEEP_KERNEL):
+            bound = signature.bind(kernel, *args, **kwargs).arguments
+            dim, (sweep, threads) = bound["dim"], noslip_sweep
+            nworld = dim if isinstance(dim, int) else dim[0]
+            return inner_tiled(
+                sweep, dim=[nworld], inputs=bound.get("inputs"), outputs=bound.get("outputs"),
+                block_dim=threads, device=bound.get("device"), stream=bound.get("stream"),
+            )  # fmt: skip
         if kwargs.get("block_dim") is None:
             for prefix, block_dim in block_dims.items():
                 if kernel.key.startswith(prefix):
@@ -173,23 +177,6 @@ def launch_block_dims(block_dims: dict[str, int], noslip_sweep_block: int = 0):
         yield
     finally:
         wp.launch = inner
-
-
-def _launch_block_sweep(launch_tiled, signature, block_dim: int, kernel, args, kwargs) -> bool:
-    """Launch noslip_sweep's kernel in place of mujoco_warp's sweep `kernel` (same parameters); False, and
-    nothing launched, where it does not cover the launch (a sleeping model's)."""
-    cells = (c.cell_contents for c in kernel.func.__closure__ or ())
-    free = dict(zip(kernel.func.__code__.co_freevars, cells, strict=False))
-    if free.get("SLEEP", True) or "IS_SPARSE" not in free:
-        return False
-    bound = signature.bind(kernel, *args, **kwargs).arguments
-    inputs, outputs = list(bound.get("inputs") or ()), list(bound.get("outputs") or ())
-    dim = bound["dim"]
-    nworld = dim if isinstance(dim, int) else dim[0]
-    launch_tiled(noslip_sweep.sweep_kernel(int(inputs[0]), bool(free["IS_SPARSE"])), dim=[nworld],
-                 inputs=inputs, outputs=outputs, block_dim=block_dim, device=bound.get("device"),
-                 stream=bound.get("stream"))  # fmt: skip
-    return True
 
 
 def parse_cuda_arch(text: str) -> int:
