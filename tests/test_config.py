@@ -107,9 +107,9 @@ def test_a_resume_may_change_a_speed_only_key_but_no_physics():
     from grit_cli.rl.config import TeacherConfig, changed_keys
 
     base = TeacherConfig()
-    sets = ("task.physics.noslip_block_dim=64", "task.physics.noslip_sweep=block")
+    sets = ("task.physics.noslip_block_dim=64", "task.physics.noslip_sweep=thread")
     faster = resolve(TeacherConfig, None, sets, base=base)
-    assert faster.task.physics.noslip_block_dim == 64 and faster.task.physics.noslip_sweep == "block"
+    assert faster.task.physics.noslip_block_dim == 64 and faster.task.physics.noslip_sweep == "thread"
     assert changed_keys(base, faster) == []
     other = resolve(TeacherConfig, None, ("task.physics.noslip_iterations=1",), base=faster)
     assert changed_keys(base, other) == ["task.physics.noslip_iterations"]

@@ -217,6 +217,7 @@ def test_cpu_and_warp_backends_agree(hand, objects):
         GraspEnv(hand, templates, objects, cfg=cfg, num_envs=2, backend=b, device="cpu", seed=3)
         for b in ("cpu", "warp")
     ]
+    assert cfg.physics.noslip_sweep == "block" and envs[1].sim._sweep is None  # grit's sweep is for cards
     for env in envs:
         env.next_trials(TrialStart(torch.tensor([0, 1]), torch.tensor([0.3, 2.0]),
                                    torch.tensor([math.radians(80), 0.6]), torch.zeros(2)))  # fmt: skip

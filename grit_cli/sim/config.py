@@ -46,13 +46,16 @@ class PhysicsConfig:
     threads do the same work); ignored on the CPU. Default 32 by measurement: with the gpun teacher driving
     8,192 grasping worlds on an H200, 23,438 env steps/s against 22,556 at 256 (64: 23,391), the sweep
     being 56 % of the step's device time (BENCHMARKS.md); mujoco_warp 4.2 launches it with 32 too."""
-    noslip_sweep: Literal["thread", "block"] = dataclasses.field(default="thread", repr=False)
-    """Who runs noslip's Gauss-Seidel sweep on the warp backend: "thread", mujoco_warp's kernel, one thread
-    walking each world's friction rows; "block", grit's (`sim/noslip_sweep.py`), a block of
-    `noslip_block_dim` threads a world sharing each row's dot products and qacc update. The same sweep,
-    rows and updates in the same order: only the order of the sums in a dot product differs (rounding).
-    Elliptic cones without sleeping; otherwise mujoco_warp's kernel runs. Speed only: a resume may change
-    it, and the scene cache ignores it."""
+    noslip_sweep: Literal["thread", "block"] = dataclasses.field(default="block", repr=False)
+    """Who runs noslip's Gauss-Seidel sweep on a card: "thread", mujoco_warp's kernel, one thread walking
+    each world's friction rows; "block", grit's (`sim/noslip_sweep.py`), a block of `noslip_block_dim`
+    threads a world sharing each row's dot products and qacc update. The same sweep, rows and updates in the
+    same order: only the order of the sums in a dot product differs (rounding). Default "block" by
+    measurement: with the gpun teacher driving 8,192 grasping worlds on an H100, 37,189 env steps/s against
+    22,196 (1.68x, same machine, same 3 failed worlds), and a fresh 30-type run trained with it reached
+    20.4 % at 15 card minutes against 18.7 % (BENCHMARKS.md). Elliptic cones without sleeping; otherwise
+    mujoco_warp's kernel runs, as it does on the CPU (where warp runs a block as one thread). Speed only: a
+    resume may change it, and the scene cache ignores it."""
     object_condim: int = positive(4)
     """Object contacts with torsional friction, so a two-finger pinch resists spinning about its axis."""
     object_friction: tuple[float, float, float] = (1.5, 0.01, 0.0001)

@@ -53,10 +53,11 @@ def make_backend(scene: Scene, name: str, nworld: int, nsubsteps: int, device: s
     if name == "warp":
         from grit_cli.sim.warp import WarpBackend
 
+        sweep = scene.physics.noslip_sweep if str(device).startswith("cuda") else "thread"
         return WarpBackend(
             scene.master, scene.fields, nworld, nsubsteps, device=device,
             nconmax=scene.physics.nconmax, njmax=scene.physics.njmax,
-            noslip_block_dim=scene.physics.noslip_block_dim, noslip_sweep=scene.physics.noslip_sweep,
+            noslip_block_dim=scene.physics.noslip_block_dim, noslip_sweep=sweep,
         )  # fmt: skip
     raise ValueError(f"unknown backend {name!r} (cpu or warp)")
 
