@@ -197,6 +197,32 @@ def test_warp_collides_every_hull_of_every_object_in_a_set(hand, objects):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("backend", ["warp", "cpu"])
+def test_a_world_whose_physics_failed_starts_its_next_episode_clean(hand, objects, backend):
+    """A world that goes NaN fails once, restarts, and steps on finite. mujoco_warp 4.0 starts the solver from
+    the last qacc and builds the wrist weld's velocity rows from the last step's cvel, so before the env
+    cleared them on reset (`Backend.restart`) such a world failed at every step of every later episode: on
+    a card, 3.4 % of a run's episodes nine minutes into its process."""
+    from grit_cli.task.env import GraspEnv
+
+    templates = load_templates(hand, ["tripod", "power_sphere"])
+    env = GraspEnv(hand, templates, objects, num_envs=2, backend=backend, device="cpu", seed=0)
+    env.next_trials(None)
+    env.start()
+    a = torch.zeros(2, env.num_actions)
+    env.step(a)
+    qvel = env.sim.get("qvel").clone()
+    qvel[0] = float("nan")
+    env.sim.set("qvel", qvel)
+    _, _, done, _ = env.step(a)
+    assert done.tolist() == [1.0, 0.0] and int(env.n_failed) == 1
+    for _ in range(4):
+        _, reward, done, _ = env.step(a)
+    assert int(env.n_failed) == 1, "the restarted world failed again"
+    assert torch.isfinite(env.sim.get("qpos")).all() and torch.isfinite(reward).all() and not done.any()
+
+
+@pytest.mark.slow
 def test_cpu_and_warp_backends_agree(hand, objects):
     """The same short rollout, fingers closing on an object, on mujoco.batch and MuJoCo Warp (CPU)."""
     import math

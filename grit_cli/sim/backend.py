@@ -115,6 +115,11 @@ class Backend(abc.ABC):
         """Write a state field for all worlds, or only where `mask` (nworld,) is true."""
 
     @abc.abstractmethod
+    def restart(self, mask: torch.Tensor) -> None:
+        """Clear what the masked worlds (nworld,) carry from their last episode beyond the state the task
+        writes (`WRITE_FIELDS`), for a restart at rest: the solver's warm start, the last velocities."""
+
+    @abc.abstractmethod
     def step(self) -> None:
         """Advance every world by `nsubsteps` physics steps with the current controls; position-level
         fields (poses, sites, actuator lengths) then describe the new state, contact sensors the last

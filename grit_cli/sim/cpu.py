@@ -30,6 +30,7 @@ class CpuBackend(Backend):
         self.models = [object_model(master, fields, i) for i in range(self.nobject)]
         self.batch.set_models([self.models[int(i)] for i in self.world_object])
         self._fields = {name: self.batch.bind(name) for name in READ_FIELDS}
+        self._warmstart = self.batch.bind("qacc_warmstart")
         self._failed = np.zeros(nworld, dtype=bool)
         self.batch.reset()
 
@@ -46,6 +47,10 @@ class CpuBackend(Backend):
         else:
             m = mask.cpu().numpy().astype(bool)
             arr[m] = v[m]
+
+    def restart(self, mask: torch.Tensor) -> None:
+        # C MuJoCo keeps the better of the warm start and qacc_smooth, so this only matches the warp backend
+        self._warmstart[mask.cpu().numpy().astype(bool)] = 0.0
 
     def step(self) -> None:
         before = np.array(self._fields["time"])

@@ -159,6 +159,16 @@ class WarpBackend(Backend):
             m = mask.to(view.device).reshape(-1, *([1] * (view.ndim - 1)))
             view.copy_(torch.where(m, value, view))
 
+    def restart(self, mask: torch.Tensor) -> None:
+        # What a step reads before it writes: mujoco_warp 4.0 starts the solver from qacc_warmstart whenever a
+        # world has constraint rows (C MuJoCo keeps the better of it and qacc_smooth), and builds the weld's
+        # velocity rows from the last step's cvel, cdof_dot and subtree_linvel. After a NaN a world kept them
+        # and failed in every later episode. The worlds restart at rest, so their velocities are zeros.
+        m = mask.to(self.device).reshape(-1, 1)
+        for name in ("qacc_warmstart", "cvel", "cdof_dot", "subtree_linvel"):
+            t = self.wp.to_torch(getattr(self.d, name))
+            t.masked_fill_(m.reshape(-1, *([1] * (t.ndim - 1))), 0.0)
+
     def _substeps(self, d=None) -> None:
         d = self.d if d is None else d
         for _ in range(self.nsubsteps):

@@ -275,6 +275,7 @@ class GraspEnv:
         ctrl = torch.zeros(W, self.scene.master.nu, device=dev)
         ctrl[:, self._idx["actuators"]] = q0
         self.sim.set("ctrl", ctrl, mask)
+        self.sim.restart(mask)
         m1 = mask[:, None]
         self.q_target.copy_(torch.where(m1, q0, self.q_target))
         self.action.masked_fill_(m1, 0.0)
