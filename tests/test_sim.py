@@ -200,7 +200,7 @@ def test_warp_collides_every_hull_of_every_object_in_a_set(hand, objects):
 @pytest.mark.parametrize("backend", ["warp", "cpu"])
 def test_a_world_whose_physics_failed_starts_its_next_episode_clean(hand, objects, backend):
     """A world that goes NaN fails once, restarts, and steps on finite. mujoco_warp 4.0 starts the solver from
-    the last qacc and builds the wrist weld's velocity rows from the last step's cvel, so before the env
+    the last qacc and the wrist weld's Jacobian-derivative terms from the last step's cvel, so before the env
     cleared them on reset (`Backend.restart`) such a world failed at every step of every later episode: on
     a card, 3.4 % of a run's episodes nine minutes into its process."""
     from grit_cli.task.env import GraspEnv

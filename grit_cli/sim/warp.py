@@ -162,7 +162,7 @@ class WarpBackend(Backend):
     def restart(self, mask: torch.Tensor) -> None:
         # What a step reads before it writes: mujoco_warp 4.0 starts the solver from qacc_warmstart whenever a
         # world has constraint rows (C MuJoCo keeps the better of it and qacc_smooth), and builds the weld's
-        # velocity rows from the last step's cvel, cdof_dot and subtree_linvel. After a NaN a world kept them
+        # Jacobian-derivative terms from the last step's cvel and cdof_dot. After a NaN a world kept them
         # and failed in every later episode. The worlds restart at rest, so their velocities are zeros.
         m = mask.to(self.device).reshape(-1, 1)
         for name in ("qacc_warmstart", "cvel", "cdof_dot", "subtree_linvel"):
