@@ -162,9 +162,10 @@ class WarpBackend(Backend):
     def restart(self, mask: torch.Tensor) -> None:
         # What a step reads before it writes: mujoco_warp 4.0 starts the solver from qacc_warmstart whenever a
         # world has constraint rows (C MuJoCo keeps the better of it and qacc_smooth), and builds the weld's
-        # Jacobian-derivative terms from the last step's cvel and cdof_dot. After a NaN a world kept them
-        # and failed in every later episode. The worlds restart at rest, so their velocities are zeros.
-        m = mask.to(self.device).reshape(-1, 1)
+        # Jacobian-derivative terms from the last step's cvel and cdof_dot (subtree_linvel: the kernel's other
+        # velocity input). After a NaN a world kept them and failed in every later episode. The worlds restart
+        # at rest, so their velocities are zeros.
+        m = mask.to(self.device)
         for name in ("qacc_warmstart", "cvel", "cdof_dot", "subtree_linvel"):
             t = self.wp.to_torch(getattr(self.d, name))
             t.masked_fill_(m.reshape(-1, *([1] * (t.ndim - 1))), 0.0)
