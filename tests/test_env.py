@@ -372,6 +372,30 @@ def test_phase_block_and_per_type_episode_sums(hand, objects):
     assert 0 < per_type[am, 1] <= 2.0 and per_type[1].sum() == 0  # mean alpha_mimic of each, no success
 
 
+def test_episodes_given_random_lengths_stay_out_of_the_training_sums(hand, objects):
+    """rsl-rl assigns random episode lengths where learning starts; the env counts only the episodes
+    that began at step 0 (the others had part of the grasp phase or none)."""
+    from grit_cli.task.config import EpisodeConfig
+
+    cfg = TaskConfig(episode=EpisodeConfig(early_stop=True))
+    env = make_env(hand, objects[:1], ["power_sphere"], num_envs=2, cfg=cfg)
+    force(env, taxonomy=[0, 0], azimuth=[0.0, math.pi], elevation=[0.5, 0.5], yaw=[0.0, 0.0])
+    env.episode_length_buf = torch.tensor([0, 5])  # as rsl-rl's init_at_random_ep_len does
+    counts = []
+    for _ in range(env.grasp_steps):  # zero actions: both end untouched at the grasp phase's end
+        _, _, done, extras = env.step(torch.zeros(2, env.num_actions))
+        if done.any():
+            counts.append(
+                (done.tolist(), float(extras["episode"]["count"]), float(extras["episode"]["per_type"][0, 0]))
+            )
+    # world 1 ended 5 steps early and is not counted; world 0's whole episode is
+    assert counts == [([False, True], 0.0, 0.0), ([True, False], 1.0, 1.0)]
+    for _ in range(env.grasp_steps - 5):  # world 1's second episode began at step 0: it counts
+        _, _, done, extras = env.step(torch.zeros(2, env.num_actions))
+    assert done.tolist() == [False, True] and float(extras["episode"]["count"]) == 1.0
+    assert extras["episode"]["counted"].tolist() == [False, True]
+
+
 def test_template_joint_mode_holds_the_template_under_zero_actions(hand, objects):
     """joint_mode=template: a zero finger action is the template, whatever the joints did before."""
     from grit_cli.task.config import ActionConfig

@@ -90,3 +90,24 @@ def test_the_tracker_records_squeeze_when_told_and_forgets_it_on_reset():
     ]
     tracker.reset(torch.tensor([True, False]))
     assert tracker.squeeze.tolist() == [0.0, 0.0]
+
+
+def test_an_episode_begun_part_way_is_measured_but_left_out_of_the_sums():
+    """Training starts (and every resume restarts) with random episode lengths: those first episodes
+    count neither as successes nor as failures, and the world's next episode counts again."""
+    ep = EpisodeConfig()
+    tracker = EpisodeTracker(2, 1, ep, 0.3, "cpu")
+    c, b, q = torch.ones(2, 3), torch.tensor([[1.0, 1.0, 0.0]] * 2), torch.zeros(2, 4)
+    terms = {"alpha_mimic": torch.ones(2), "r_o": torch.ones(2)}
+    tracker.start_partway(torch.tensor([True, False]))
+    up = torch.full((2,), ep.success_height)
+    for _ in range(math.ceil(ep.success_hold / ep.control_dt)):
+        tracker.update(up, torch.zeros(2, dtype=torch.bool), c, b, q, q, terms)
+    done, tax = torch.ones(2, dtype=torch.bool), torch.zeros(2, dtype=torch.long)
+    tracker.end(done, torch.zeros(2, dtype=torch.bool), torch.tensor([60, 60]), tax)
+    sums = tracker.sums(done, torch.zeros(2, dtype=torch.bool))
+    assert tracker.last_episode["success"].tolist() == [1.0, 1.0]  # both measured (an eval reads these)
+    assert sums["count"] == 1 and sums["success"] == 1 and tracker.type_sums[0, 0] == 1
+    tracker.reset(done)  # both start over from step 0
+    tracker.end(done, torch.zeros(2, dtype=torch.bool), torch.tensor([1, 1]), tax)
+    assert tracker.sums(done, torch.zeros(2, dtype=torch.bool))["count"] == 2

@@ -129,6 +129,11 @@ def test_episode_stats_average_the_episodes_that_ended():
     stats.step(torch.tensor([1.0, 1.0]), torch.tensor([1.0, 1.0]), both)
     s = stats.summary()
     assert s["train/episode_return"] == pytest.approx((3.0 + 1.0) / 2) and s["train/episode_length"] == 2.0
+    # an episode the env leaves out (begun part way: `counted` False) adds no return either
+    partway = {"episode": dict(ep, count=torch.tensor(1.0), counted=torch.tensor([False, True]))}
+    stats.step(torch.tensor([5.0, 1.0]), torch.tensor([1.0, 1.0]), partway)
+    s = stats.summary()
+    assert s["train/episodes"] == 1 and s["train/episode_return"] == 1.0 and s["train/episode_length"] == 1.0
 
 
 def test_the_summary_says_how_long_the_learning_rate_sat_at_rsl_rls_floor():

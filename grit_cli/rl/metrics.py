@@ -67,7 +67,9 @@ class EpisodeStats:
         ep = extras.get("episode", {})
         sums = [ep[k].to(self.device).float() if k in ep else torch.zeros((), device=self.device)
                 for k in EPISODE_SUMS]  # fmt: skip
-        sums += [(self.ret * d).sum(), (self.length * d).sum()]
+        # return and length over the episodes the env counts (it leaves out those begun part way)
+        counted = ep["counted"].float().reshape(-1) if "counted" in ep else d
+        sums += [(self.ret * counted).sum(), (self.length * counted).sum()]
         self.ep = self.ep + torch.stack(sums)
         if self.types and "per_type" in ep:
             self.per_type = self.per_type + ep["per_type"].to(self.device).float()

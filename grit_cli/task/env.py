@@ -176,7 +176,7 @@ class GraspEnv:
         self.obj_start = torch.zeros(W, 3, device=dev)
         self.hold_pos = torch.zeros(W, 3, device=dev)  # wrist pose at the end of the grasp phase
         self.hold_quat = torch.zeros(W, 4, device=dev)
-        self.episode_length_buf = torch.zeros(W, dtype=torch.long, device=dev)
+        self._episode_length = torch.zeros(W, dtype=torch.long, device=dev)
         self.grasp_steps = round(ep.grasp_time / ep.control_dt)
         self.lift_steps = round(ep.lift_time / ep.control_dt)
         self.max_episode_length = self.grasp_steps + self.lift_steps + round(ep.hold_time / ep.control_dt)
@@ -289,6 +289,18 @@ class GraspEnv:
         self._fresh |= mask
 
     @property
+    def episode_length_buf(self) -> torch.Tensor:
+        """(W,) steps done in each world's episode."""
+        return self._episode_length
+
+    @episode_length_buf.setter
+    def episode_length_buf(self, value: torch.Tensor) -> None:
+        # rsl-rl sets random lengths where learning starts (init_at_random_ep_len): those episodes run on
+        # from part way, so their outcomes stay out of the training statistics
+        self.episode.start_partway(value != 0)
+        self._episode_length = value
+
+    @property
     def _palm_offset(self) -> torch.Tensor:
         """The palm pad's position in the hand frame at the open hand (cached)."""
         if not hasattr(self, "_palm_offset_v"):
@@ -360,7 +372,7 @@ class GraspEnv:
         self._fresh.zero_()
         failed = E.diverged(self.sim.failed(), self.sim.get("qpos"), self.sim.get("qvel"), self.cfg.max_qvel)
         s, ft = _sanitize(*self._observe(), failed)
-        self.episode_length_buf += 1
+        self._episode_length += 1
         ctx = R.RewardContext(
             action=self.action, prev_action=self.prev_action, obj_start=self.obj_start,
             obj_mass=self.obj_mass, grasp_phase=grasp_phase, control_dt=ep.control_dt,

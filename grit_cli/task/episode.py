@@ -152,7 +152,9 @@ class EpisodeTracker:
 
     `last_episode[name]` (W,) holds MEASUREMENTS of the last ended episode of each world, `type_sums`
     (1 + len(TYPE_KEYS), K) the count and TYPE_KEYS sums by grasp type of the episodes that ended in
-    the latest step, `n_failed` the worlds whose physics failed so far.
+    the latest step, `n_failed` the worlds whose physics failed so far. An episode that began part way
+    (`start_partway`) is measured but left out of the sums: training starts, and every resume restarts,
+    with random episode lengths, and those first episodes had only part of their grasp phase or none.
     """
 
     def __init__(self, num_envs: int, num_types: int, ep: EpisodeConfig, tau_eval: float, device):
@@ -168,6 +170,7 @@ class EpisodeTracker:
         self.last_episode = {m.name: z() for m in MEASUREMENTS}
         self.type_sums = torch.zeros(1 + len(TYPE_KEYS), num_types, device=device)
         self.n_failed = torch.zeros((), dtype=torch.long, device=device)
+        self.whole = torch.ones(num_envs, dtype=torch.bool, device=device)  # the episode began at step 0
 
     def update(self, height, failed, c, b, q, q_ref, terms: dict[str, torch.Tensor]) -> None:
         """Add one step: object height above rest, failed worlds, contacts c and template b (W, L),
@@ -209,15 +212,17 @@ class EpisodeTracker:
         for k, v in values.items():
             self.last_episode[k].copy_(torch.where(done, v, self.last_episode[k]))
         per_episode = torch.stack([torch.ones_like(values["success"])] + [values[k] for k in TYPE_KEYS])
-        self.type_sums.zero_().index_add_(1, tax, per_episode * done.float())
+        self.type_sums.zero_().index_add_(1, tax, per_episode * (done & self.whole).float())
         self.n_failed += failed.sum()
 
     def sums(self, done: torch.Tensor, two_three: torch.Tensor) -> dict[str, torch.Tensor]:
         """Sums and counts of the TRAINED measurements over the episodes that ended this step (the
-        trainer averages them); success also over the 2-3 finger group's (`two_three`: (W,) bool)."""
-        d = done.float()
+        trainer averages them); success also over the 2-3 finger group's (`two_three`: (W,) bool);
+        `counted` (W,) marks the episodes summed (ended, and begun at step 0)."""
+        counted = done & self.whole
+        d = counted.float()
         last = self.last_episode
-        out = {"count": d.sum()}
+        out = {"count": d.sum(), "counted": counted}
         for m in TRAINED:
             v = last[m.name]
             if m.mean == "defined":
@@ -238,3 +243,8 @@ class EpisodeTracker:
                   self.alpha_mimic, self.r_o, self.squeeze):  # fmt: skip
             v.masked_fill_(mask, 0.0)
         self.success.masked_fill_(mask, False)
+        self.whole |= mask
+
+    def start_partway(self, mask: torch.Tensor) -> None:
+        """The masked worlds' running episodes did not begin at step 0: keep them out of the sums."""
+        self.whole &= ~mask
