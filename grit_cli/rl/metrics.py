@@ -68,7 +68,7 @@ class EpisodeStats:
         sums = [ep[k].to(self.device).float() if k in ep else torch.zeros((), device=self.device)
                 for k in EPISODE_SUMS]  # fmt: skip
         # return and length over the episodes the env counts (it leaves out those begun part way)
-        counted = ep["counted"].float().reshape(-1) if "counted" in ep else d
+        counted = ep["counted"].to(self.device).float().reshape(-1) if "counted" in ep else d
         sums += [(self.ret * counted).sum(), (self.length * counted).sum()]
         self.ep = self.ep + torch.stack(sums)
         if self.types and "per_type" in ep:
