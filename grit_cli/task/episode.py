@@ -212,14 +212,14 @@ class EpisodeTracker:
         for k, v in values.items():
             self.last_episode[k].copy_(torch.where(done, v, self.last_episode[k]))
         per_episode = torch.stack([torch.ones_like(values["success"])] + [values[k] for k in TYPE_KEYS])
-        self.type_sums.zero_().index_add_(1, tax, per_episode * (done & self.whole).float())
+        self.type_sums.zero_().index_add_(1, tax, per_episode * self.counted(done).float())
         self.n_failed += failed.sum()
 
     def sums(self, done: torch.Tensor, two_three: torch.Tensor) -> dict[str, torch.Tensor]:
         """Sums and counts of the TRAINED measurements over the episodes that ended this step (the
         trainer averages them); success also over the 2-3 finger group's (`two_three`: (W,) bool);
         `counted` (W,) marks the episodes summed (ended, and begun at step 0)."""
-        counted = done & self.whole
+        counted = self.counted(done)
         d = counted.float()
         last = self.last_episode
         out = {"count": d.sum(), "counted": counted}
@@ -244,6 +244,10 @@ class EpisodeTracker:
             v.masked_fill_(mask, 0.0)
         self.success.masked_fill_(mask, False)
         self.whole |= mask
+
+    def counted(self, done: torch.Tensor) -> torch.Tensor:
+        """(W,) the episodes that end (`done`) and enter the sums: those begun at step 0."""
+        return done & self.whole
 
     def start_partway(self, mask: torch.Tensor) -> None:
         """The masked worlds' running episodes did not begin at step 0: keep them out of the sums."""
