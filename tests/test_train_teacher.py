@@ -153,6 +153,23 @@ def test_the_summary_says_how_long_the_learning_rate_sat_at_rsl_rls_floor():
     assert _ppo_line(_ppo_health([])) == []
 
 
+def test_desired_kl_follows_the_batch_unless_it_is_set(object_set: Path, menagerie_root: Path):
+    """0.01 at a CPU run's batch, 0.02 at a card's (worlds x steps), a set value as it is; the plan records it."""
+    from grit_cli.rl.config import LARGE_BATCH, TrainTeacherOptions
+    from grit_cli.rl.teacher import plan_run
+
+    def kl(num_envs: int, *overrides: str) -> float:
+        opts = TrainTeacherOptions(objects=str(object_set), templates=TEMPLATES, taxonomy=("power_sphere",),
+                                   num_envs=num_envs, device="cpu", overrides=overrides)  # fmt: skip
+        return plan_run(opts).cfg.ppo.desired_kl
+
+    assert kl(128) == 0.01  # 128 x 32 = 4,096 samples: the CPU benchmark's batch
+    assert kl(4096) == 0.02  # the default on a card: 131,072 samples
+    assert kl(LARGE_BATCH // 16, "ppo.num_steps_per_env=16") == 0.02
+    assert kl(LARGE_BATCH // 16 - 1, "ppo.num_steps_per_env=16") == 0.01
+    assert kl(4096, "ppo.desired_kl=0.005") == 0.005
+
+
 def test_metrics_table_writes_a_stamped_h5_and_truncates(tmp_path: Path):
     t = MetricsTable()
     for i in range(3):
@@ -185,6 +202,7 @@ def test_tiny_cpu_run_writes_checkpoint_metrics_and_manifest(tiny_run):
     cfg = json.loads((run / "config.json").read_text())
     assert cfg["env"]["templates"] == ["power_sphere", "tripod"]
     assert cfg["rsl_rl"]["actor"]["hidden_dims"] == [32, 32]
+    assert cfg["rsl_rl"]["algorithm"]["desired_kl"] == 0.01  # 4 worlds x 8 steps: a small batch
     data = read_metrics(run)
     assert data["iteration"].tolist() == [0, 1] and data["env_steps"].tolist() == [32, 64]
     for key in ("reward/r_h", "reward/alpha_mimic", "reward/r_pen", "reward/total", "loss/value",

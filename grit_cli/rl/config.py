@@ -62,10 +62,26 @@ class PPOConfig:
     learning_rate: float = positive(5e-4)
     schedule: Literal["adaptive", "fixed"] = "adaptive"
     """adaptive: rsl-rl scales the learning rate to keep the policy KL near desired_kl."""
-    desired_kl: float = positive(0.01)
+    desired_kl: float | None = positive(None)
+    """The KL per iteration that the adaptive schedule aims at. None: chosen by the iteration's batch (all
+    worlds x num_steps_per_env), see `default_desired_kl`; a run's config.json records the value used."""
     max_grad_norm: float = positive(1.0)
     use_clipped_value_loss: bool = True
     normalize_advantage_per_mini_batch: bool = False
+
+
+# desired_kl by the batch of one iteration, by measurement (the paper gives none; BENCHMARKS.md). At the CPU
+# benchmark's 4,096 samples 0.02 lost to 0.01 (B16: 7.3 % against B14's 14.0 % at 1.25 M steps), with a noisy
+# gradient and the ratio clip bounding most; at the card's 131,072, where the KL bound holds each update,
+# 0.02 learned faster per iteration (gpud against gpuc: 52.5 against 29.6 % at 350 iterations). The threshold
+# sits between the two measured batches.
+LARGE_BATCH = 16_384
+DESIRED_KL_SMALL_BATCH, DESIRED_KL_LARGE_BATCH = 0.01, 0.02
+
+
+def default_desired_kl(batch: int) -> float:
+    """ppo.desired_kl when it is not set, for an iteration of `batch` samples over all processes."""
+    return DESIRED_KL_LARGE_BATCH if batch >= LARGE_BATCH else DESIRED_KL_SMALL_BATCH
 
 
 @dataclasses.dataclass(frozen=True)

@@ -77,7 +77,7 @@ class DistillConfig:
     network: StudentNetworkConfig = dataclasses.field(default_factory=StudentNetworkConfig)
     bc: BCConfig = dataclasses.field(default_factory=BCConfig)
     rl: RLConfig = dataclasses.field(default_factory=RLConfig)
-    ppo: PPOConfig = dataclasses.field(default_factory=lambda: PPOConfig(learning_rate=2e-4))
+    ppo: PPOConfig = dataclasses.field(default_factory=lambda: PPOConfig(learning_rate=2e-4, desired_kl=0.01))
     """Rollout length (both phases) and PPO hyperparameters (the PPO phase)."""
     run: RunConfig = dataclasses.field(default_factory=RunConfig)
     check: ProtocolConfig = dataclasses.field(default_factory=lambda: ProtocolConfig(trials=2))

@@ -31,6 +31,7 @@ from grit_cli.rl.config import (
     TeacherConfig,
     TrainTeacherOptions,
     changed_keys,
+    default_desired_kl,
     from_dict,
     to_rsl_rl,
 )
@@ -163,6 +164,9 @@ def plan_run(opts: TrainTeacherOptions) -> Plan:
         raise GritError(f"{per_rank} worlds x {cfg.ppo.num_steps_per_env} steps cannot fill "
                         f"{cfg.ppo.num_mini_batches} mini-batches: use more --num-envs")  # fmt: skip
     options["num_envs"] = per_rank * dist.world_size
+    if cfg.ppo.desired_kl is None:
+        kl = default_desired_kl(options["num_envs"] * cfg.ppo.num_steps_per_env)
+        cfg = dataclasses.replace(cfg, ppo=dataclasses.replace(cfg.ppo, desired_kl=kl))
     o = options
     inputs = load_inputs(o["hand"], o["objects"], o["split"], o["taxonomy"], o["templates"])
     return Plan(dist, device, backend, stored, options, cfg, inputs, per_rank)
