@@ -2,8 +2,8 @@
 
 docs/examples/teacher_cpu_ycb6_2types (BENCHMARKS.md, train-teacher "CPU run 3": 2 power types),
 docs/examples/teacher_cpu_ycb6_all30 (BENCHMARKS.md, issue 17, "B21": all 30 types, noslip) and
-docs/examples/teacher_gpu_ycb30_all30 (issue 17, "gpun continued": all 30 types, the 30 YCB objects, trained
-on the card with the warp backend and noslip, evaluated here with the cpu one) were trained by this
+docs/examples/teacher_gpu_ycb30_all30 (issue 17, "gpud": all 30 types, the 30 YCB objects, trained on the
+card with the warp backend, noslip and desired_kl 0.02, evaluated here with the cpu one) were trained by this
 code: a change to the observation, the physics or the task that breaks them fails here. Keep such a
 change compatible, or retrain the example (the commands are in its README) and commit the new one.
 """
@@ -53,9 +53,9 @@ def test_the_example_teacher_lifts_the_brick(brick: Path, menagerie_root: Path, 
 # Each 30-type example on this build of the mug (AMD EPYC), 30 types x 8 approach directions x 1 trial; the
 # bounds sit about 3 binomial standard errors below, since another CPU rounds contacts differently:
 # teacher_cpu_ycb6_all30 (B21, 2026-12-24): 65.0 % (2-3 57.3 % of 96, 4-5 70.1 % of 144), all 30 types;
-# teacher_gpu_ycb30_all30 (gpun model_517, 2026-12-24, 50 minutes on the card): 83.3 % (2-3 75.0 %,
-# 4-5 88.9 %), all 30 types
-MUG_BOUNDS = [(EXAMPLE_ALL30, 0.55, 0.42, 0.58, 27), (EXAMPLE_GPU, 0.76, 0.62, 0.81, 27)]
+# teacher_gpu_ycb30_all30 (gpud model_409, 2026-12-25, 24 minutes on the card): 85.4 % (2-3 79.2 %,
+# 4-5 89.6 %), all 30 types
+MUG_BOUNDS = [(EXAMPLE_ALL30, 0.55, 0.42, 0.58, 27), (EXAMPLE_GPU, 0.78, 0.66, 0.82, 27)]
 
 
 @pytest.mark.parametrize(("example", "success", "two_three", "four_five", "types"), MUG_BOUNDS,
