@@ -154,7 +154,7 @@ def test_the_summary_says_how_long_the_learning_rate_sat_at_rsl_rls_floor():
 
 
 def test_desired_kl_follows_the_batch_unless_it_is_set(object_set: Path, menagerie_root: Path):
-    """0.01 at a CPU run's batch, 0.02 at a card's (worlds x steps), a set value as it is; the plan records it."""
+    """0.01 at a CPU run's batch, 0.02 at a card's (worlds x steps), a set value as it is."""
     from grit_cli.rl.config import LARGE_BATCH, TrainTeacherOptions
     from grit_cli.rl.teacher import plan_run
 
