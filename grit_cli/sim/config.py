@@ -18,7 +18,8 @@ class PhysicsConfig:
     16.4 % against 9.1 %, both finger groups above 5 % (learnability rows B10 and B8, BENCHMARKS.md); the
     scripted grip holds as much (`grit bench grip`: 33 % of trials against 31 %) and no world failed. The
     cost: MuJoCo raises a time constant to 2 timesteps, so the wrist weld tracks with 20 ms (lag about
-    4 mm at 0.1 m/s, 2 mm at 5 ms), and contacts (solref 0.02) sit at that limit."""
+    4 mm at 0.1 m/s, 2 mm at 5 ms), and contacts (solref 0.02) sit at that limit. 12.5 ms (4 substeps) learned
+    less per sample with noslip and barely more samples on the CPU (B25 41.6 % against B26 43.9 %)."""
     integrator: Literal["euler", "implicitfast"] = "implicitfast"
     """implicitfast: stable with the position actuators' damping at this step size."""
     cone: Literal["pyramidal", "elliptic"] = "elliptic"
